@@ -1,0 +1,55 @@
+"""TaskConfig: everything that defines a task variant, as a frozen, validated record."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from . import modules as mod
+from . import scene
+
+MAX_CUBES = 3
+MAX_DISTRACTORS = 24  # slots on the distractor lattice (see distractors.py)
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    n_cubes: int = 2
+    n_distractors: int = 0
+    modules: tuple[mod.Module, ...] = mod.paper_modules(0)
+    episode_length: int = 50
+    distractor_sigma: float = 0.005  # random-walk step per axis per control step, metres
+    physics: scene.PhysicsSettings = scene.PhysicsSettings()
+
+    def __post_init__(self):
+        if not 1 <= self.n_cubes <= MAX_CUBES:
+            raise ValueError(f"n_cubes must be in 1..{MAX_CUBES}, got {self.n_cubes}")
+        if not 0 <= self.n_distractors <= MAX_DISTRACTORS:
+            raise ValueError(f"n_distractors must be in 0..{MAX_DISTRACTORS}, "
+                             f"got {self.n_distractors}")
+        if self.episode_length < 1:
+            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
+        if self.distractor_sigma < 0:
+            raise ValueError(f"distractor_sigma must be >= 0, got {self.distractor_sigma}")
+        # Normalise kinds to the enum so that configs built from plain ints compare equal.
+        normalised = tuple(mod.Module(mod.Kind(m[0]), *m[1:]) for m in self.modules)
+        object.__setattr__(self, "modules", normalised)
+        mod.validate_modules(self.modules, self.n_cubes, self.n_distractors)
+
+    @property
+    def module_names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.modules)
+
+    @property
+    def observation_size(self) -> int:
+        return 10 + 15 * self.n_cubes + 3 * self.n_distractors
+
+
+def paper_task(n_distractors: int = 0, **kwargs) -> TaskConfig:
+    """The appendix's 4 modules with 2 cubes in reach, plus `n_distractors` distractor modules."""
+    return TaskConfig(n_cubes=2, n_distractors=n_distractors,
+                      modules=mod.paper_modules(n_distractors), **kwargs)
+
+
+def achievable_task(n_modules: int, **kwargs) -> TaskConfig:
+    modules, cubes = mod.achievable_series(n_modules)
+    return TaskConfig(n_cubes=cubes, modules=modules, **kwargs)

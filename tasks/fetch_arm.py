@@ -1,0 +1,168 @@
+"""The Modular Goal Fetch Arm: a brax PipelineEnv on the MJX backend.
+
+`state.info` carries what a multi-goal agent needs, all as arrays:
+  module      () int32    the active module id
+  goals       (N, 3)      one goal per module (Stack goals re-tracked every step)
+  outcomes    (N, 3)      each module's achieved outcome now
+  outcomes0   (N, 3)      ... at the episode start
+  moved       (N,) bool   did each outcome move during the episode (prioritized interest replay)
+  gripper     (3,)        grip-site position (Stack's success needs it)
+  distractors (D, 3)      virtual distractor positions
+  steps       () int32    control steps since reset
+  truncation  () float32  1.0 at the time limit: the episode ends but is never terminal
+  rng         PRNG key    for the distractors' walk
+`done` is always 0: Fetch episodes only truncate (bootstrap through the time limit).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax import math as brax_math
+from brax.envs.base import PipelineEnv, State
+
+from brax.io import mjcf
+
+from . import distractors, linalg, scene
+from . import modules as mod
+from .config import TaskConfig
+
+MAX_DISPLACEMENT = 0.05  # one action of norm 1 per axis moves the gripper target 5 cm
+CUBE_MIN_SEPARATION = 0.1  # cubes start >= 10 cm (xy) from the gripper and from each other
+CUBE_START_RANGE = 0.15
+_CUBE_CANDIDATES = 64
+
+
+class ModularFetchArm(PipelineEnv):
+    """A gripper, `n_cubes` cubes in reach, `n_distractors` virtual distractors, N modules."""
+
+    def __init__(self, config: TaskConfig):
+        self.config = config
+        self.mj_model = mujoco.MjModel.from_xml_string(
+            scene.build_mjcf(config.n_cubes, config.physics))
+        super().__init__(mjcf.load_model(self.mj_model), backend="mjx",
+                         n_frames=config.physics.n_substeps)
+        self.modules = mod.module_arrays(config.modules, config.n_cubes)
+        m = self.mj_model
+        self._grip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grip")
+        self._cube_qpos = [int(m.jnt_qposadr[m.joint(f"cube{i}").id]) for i in range(config.n_cubes)]
+        self._cube_qvel = [int(m.jnt_dofadr[m.joint(f"cube{i}").id]) for i in range(config.n_cubes)]
+        self._ctrl_low = jnp.asarray(m.actuator_ctrlrange[:3, 0])
+        self._ctrl_high = jnp.asarray(m.actuator_ctrlrange[:3, 1])
+
+    # ---- public API ----------------------------------------------------------------------------
+
+    @property
+    def num_modules(self) -> int:
+        return self.modules.num_modules
+
+    @property
+    def action_size(self) -> int:
+        return 4
+
+    @property
+    def observation_size(self) -> int:
+        return self.config.observation_size
+
+    def reset(self, rng: jax.Array, module: jax.Array | None = None) -> State:
+        """A fresh episode: new cube and distractor positions, new goals, and a module.
+
+        `module` is the agent's choice; if None it is drawn uniformly.
+        """
+        cube_rng, dis_rng, goal_rng, mod_rng, walk_rng = jax.random.split(rng, 5)
+        if module is None:
+            module = jax.random.randint(mod_rng, (), 0, self.num_modules)
+        q = jnp.asarray(self.mj_model.qpos0)
+        q = q.at[3:5].set(scene.FINGER_OPEN / 2)  # fingers half open
+        for i, xy in enumerate(self._sample_cube_xy(cube_rng)):
+            a = self._cube_qpos[i]
+            q = q.at[a:a + 7].set(jnp.concatenate(
+                [xy, jnp.array([scene.CUBE_REST_Z, 1.0, 0.0, 0.0, 0.0])]))
+        with linalg.small_cholesky():
+            ps = self.pipeline_init(q, jnp.zeros(self.sys.nv))
+        dis = distractors.init(dis_rng, self.config.n_distractors)
+        entities = self._entities(ps, dis)
+        outs = mod.outcomes(self.modules, entities)
+        goals = mod.track_goals(self.modules, mod.sample_goals(goal_rng, self.modules), entities)
+        info = dict(module=jnp.asarray(module, jnp.int32), goals=goals, outcomes=outs,
+                    outcomes0=outs, moved=jnp.zeros(self.num_modules, bool),
+                    gripper=entities[0], distractors=dis, steps=jnp.zeros((), jnp.int32),
+                    truncation=jnp.zeros(()), rng=walk_rng)
+        reward, success = self._reward(info)
+        return State(ps, self._obs(ps, dis), reward, jnp.zeros(()),
+                     {"success": success.astype(jnp.float32)}, info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        action = jnp.clip(action, -1.0, 1.0)
+        ps = state.pipeline_state
+        target = jnp.clip(ps.qpos[:3] + MAX_DISPLACEMENT * action[:3],
+                          self._ctrl_low, self._ctrl_high)
+        finger = 0.5 * scene.FINGER_OPEN * (1.0 + action[3])
+        ctrl = jnp.concatenate([target, jnp.stack([finger, finger])])
+        with linalg.small_cholesky():
+            ps = self.pipeline_step(ps, ctrl)
+        info = dict(state.info)
+        info["rng"], walk_rng = jax.random.split(info["rng"])
+        dis = distractors.walk(walk_rng, info["distractors"], self.config.distractor_sigma)
+        entities = self._entities(ps, dis)
+        outs = mod.outcomes(self.modules, entities)
+        steps = info["steps"] + 1
+        info.update(
+            goals=mod.track_goals(self.modules, info["goals"], entities), outcomes=outs,
+            moved=info["moved"] | mod.moved(info["outcomes0"], outs), gripper=entities[0],
+            distractors=dis, steps=steps,
+            truncation=(steps >= self.config.episode_length).astype(jnp.float32))
+        reward, success = self._reward(info)
+        metrics = {"success": success.astype(jnp.float32)}
+        return state.replace(pipeline_state=ps, obs=self._obs(ps, dis), reward=reward,
+                             done=jnp.zeros(()), metrics=metrics, info=info)
+
+    def active_goal(self, state: State) -> jax.Array:
+        return state.info["goals"][state.info["module"]]
+
+    def compute_reward(self, module, achieved, goal, gripper):
+        """Batched sparse reward and success (see `modules.compute_reward`)."""
+        return mod.compute_reward(self.modules, module, achieved, goal, gripper)
+
+    # ---- internals -----------------------------------------------------------------------------
+
+    def _reward(self, info):
+        m = info["module"]
+        return mod.compute_reward(self.modules, m, info["outcomes"][m], info["goals"][m],
+                                  info["gripper"])
+
+    def _entities(self, ps, dis) -> jax.Array:
+        """(1 + n_cubes + D, 3): grip site, cubes in reach, distractors."""
+        cubes = [ps.qpos[a:a + 3] for a in self._cube_qpos]
+        return jnp.concatenate([jnp.stack([ps.site_xpos[self._grip_site]] + cubes), dis])
+
+    def _obs(self, ps, dis) -> jax.Array:
+        dt = self.dt
+        grip = ps.site_xpos[self._grip_site]
+        parts = [grip, ps.qvel[:3] * dt, ps.qpos[3:5], ps.qvel[3:5] * dt]
+        for a, v in zip(self._cube_qpos, self._cube_qvel):
+            pos = ps.qpos[a:a + 3]
+            parts += [pos, pos - grip, brax_math.quat_to_euler(ps.qpos[a + 3:a + 7]),
+                      ps.qvel[v:v + 3] * dt, ps.qvel[v + 3:v + 6] * dt]
+        parts.append(dis.reshape(-1))
+        return jnp.concatenate(parts)
+
+    def _sample_cube_xy(self, rng: jax.Array) -> list[jax.Array]:
+        """Cube xy by rejection: within the start range, >= 10 cm from gripper and each other.
+
+        Each cube takes the first of a fixed number of candidates that fits (jit-friendly
+        rejection). If none fits, it takes a corner of the start square instead (rare; measured
+        in the tests).
+        """
+        centre = jnp.asarray(scene.GRIPPER_START[:2])
+        placed = [centre]
+        corners = centre + CUBE_START_RANGE * jnp.array([[1, 1], [-1, -1], [1, -1], [-1, 1]])
+        for i, key in enumerate(jax.random.split(rng, self.config.n_cubes)):
+            cand = centre + jax.random.uniform(key, (_CUBE_CANDIDATES, 2),
+                                               minval=-CUBE_START_RANGE, maxval=CUBE_START_RANGE)
+            dist = jnp.linalg.norm(cand[:, None] - jnp.stack(placed)[None], axis=-1)
+            ok = jnp.all(dist >= CUBE_MIN_SEPARATION, axis=1)
+            choice = jnp.where(ok.any(), cand[jnp.argmax(ok)], corners[i])
+            placed.append(choice)
+        return placed[1:]

@@ -1,0 +1,128 @@
+"""MJCF of the Modular Goal Fetch Arm scene: a floating two-finger gripper, a table, cubes.
+
+The gripper is a body on three slide joints driven by stiff position actuators (the cheap stand-in
+for Fetch's mocap-driven end effector, SPEC section 1). Every contact the task needs is listed as an
+explicit pair, and all other collisions are off: MJX pays for every candidate contact, so this keeps
+the physics cost proportional to what the modules can use. Distractor cubes are not in the physics
+model at all (they are a pure-JAX random walk); `render_distractors` adds collision-free mocap
+bodies for pictures only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+TABLE_TOP_Z = 0.4
+CUBE_HALF = 0.025
+CUBE_REST_Z = TABLE_TOP_Z + CUBE_HALF
+GRIPPER_START = (0.0, 0.0, 0.525)
+# The grip site sits between the fingers, 3 cm below the palm: a grasped cube's centre is there.
+GRIP_SITE_OFFSET_Z = -0.03
+FINGER_LENGTH = 0.04
+FINGER_RADIUS = 0.01
+FINGER_OPEN = 0.06  # finger joint range [0, FINGER_OPEN]; a held cube stops them at ~0.035
+# Lowest palm height: fingertips 2 mm above the table (a joint limit replaces finger-table contact).
+PALM_MIN_Z = TABLE_TOP_Z + 0.002 + FINGER_LENGTH + FINGER_RADIUS
+GRIPPER_XY_RANGE = 0.25  # reach of the gripper around its start, metres
+GRIPPER_Z_MAX = TABLE_TOP_Z + 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicsSettings:
+    """Simulation settings; the defaults are the coarsest at which scripted grasp/lift/stack work.
+
+    Measured with tests/test_scripted.py's controller over 32 random starts (README, "Physics"):
+    0.005 s x 8 substeps stacks in 31/32; 0.01 x 4 and 0.008 x 5 grasp and lift but stack in
+    only 4-5/32 (the released cube slides off), also with 8 solver iterations.
+    """
+
+    timestep: float = 0.005
+    n_substeps: int = 8  # control period = timestep * n_substeps = 0.04 s
+    solver_iterations: int = 4
+    ls_iterations: int = 4
+
+    @property
+    def control_dt(self) -> float:
+        return self.timestep * self.n_substeps
+
+
+def _cube_bodies(n_cubes: int) -> str:
+    colors = ["0.85 0.2 0.2 1", "0.2 0.4 0.85 1", "0.2 0.7 0.3 1"]
+    return "\n".join(
+        f"""    <body name="cube{i}" pos="{0.1 * (i + 1)} 0 {CUBE_REST_Z}">
+      <freejoint name="cube{i}"/>
+      <geom name="cube{i}" type="box" size="{CUBE_HALF} {CUBE_HALF} {CUBE_HALF}" mass="0.1"
+            rgba="{colors[i % len(colors)]}"/>
+    </body>"""
+        for i in range(n_cubes)
+    )
+
+
+def _distractor_bodies(n: int) -> str:
+    return "\n".join(
+        f"""    <body name="distractor{d}" mocap="true" pos="0.5 {0.06 * d - 0.3} {CUBE_REST_Z}">
+      <geom type="box" size="{CUBE_HALF} {CUBE_HALF} {CUBE_HALF}" contype="0" conaffinity="0"
+            rgba="0.6 0.6 0.6 1"/>
+    </body>"""
+        for d in range(n)
+    )
+
+
+def _contact_pairs(n_cubes: int) -> str:
+    pairs = [("table", f"cube{i}") for i in range(n_cubes)]
+    pairs += [(f"cube{i}", f"cube{j}") for i in range(n_cubes) for j in range(i + 1, n_cubes)]
+    pairs += [(f, f"cube{i}") for i in range(n_cubes) for f in ("finger_l", "finger_r")]
+    return "\n".join(f'    <pair geom1="{a}" geom2="{b}"/>' for a, b in pairs)
+
+
+def build_mjcf(n_cubes: int, physics: PhysicsSettings, render_distractors: int = 0) -> str:
+    """The scene as an MJCF string. `render_distractors` > 0 is for rendering only."""
+    gx, gy, gz = GRIPPER_START
+    z_lo, z_hi = PALM_MIN_Z - gz, GRIPPER_Z_MAX - gz
+    r = GRIPPER_XY_RANGE
+    return f"""<mujoco model="modular_goal_fetch_arm">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{physics.timestep}" iterations="{physics.solver_iterations}"
+          ls_iterations="{physics.ls_iterations}" solver="Newton" cone="pyramidal"/>
+  <default>
+    <geom contype="0" conaffinity="0" friction="1 0.005 0.0001" condim="3"/>
+  </default>
+  <visual><global offwidth="640" offheight="480"/></visual>
+  <worldbody>
+    <light pos="0 0 2" dir="0 0 -1" directional="true"/>
+    <geom name="floor" type="plane" size="2 2 0.1" rgba="0.9 0.9 0.9 1"/>
+    <geom name="table" type="box" pos="0.1 0 {TABLE_TOP_Z / 2}" size="0.6 0.45 {TABLE_TOP_Z / 2}"
+          rgba="0.55 0.4 0.3 1"/>
+    <body name="gripper" pos="{gx} {gy} {gz}" gravcomp="1">
+      <joint name="grip_x" type="slide" axis="1 0 0" range="{-r} {r}" damping="85"/>
+      <joint name="grip_y" type="slide" axis="0 1 0" range="{-r} {r}" damping="85"/>
+      <joint name="grip_z" type="slide" axis="0 0 1" range="{z_lo} {z_hi}" damping="85"/>
+      <geom name="palm" type="box" size="0.015 0.08 0.01" mass="0.4" rgba="0.3 0.3 0.3 1"/>
+      <site name="grip" pos="0 0 {GRIP_SITE_OFFSET_Z}" size="0.005"/>
+      <body name="finger_l" gravcomp="1">
+        <joint name="finger_l" type="slide" axis="0 1 0" range="0 {FINGER_OPEN}" damping="25"/>
+        <geom name="finger_l" type="capsule" fromto="0 0 0 0 0 {-FINGER_LENGTH}"
+              size="{FINGER_RADIUS}" mass="0.1" rgba="0.2 0.2 0.2 1"/>
+      </body>
+      <body name="finger_r" gravcomp="1">
+        <joint name="finger_r" type="slide" axis="0 -1 0" range="0 {FINGER_OPEN}" damping="25"/>
+        <geom name="finger_r" type="capsule" fromto="0 0 0 0 0 {-FINGER_LENGTH}"
+              size="{FINGER_RADIUS}" mass="0.1" rgba="0.2 0.2 0.2 1"/>
+      </body>
+    </body>
+{_cube_bodies(n_cubes)}
+{_distractor_bodies(render_distractors)}
+  </worldbody>
+  <contact>
+{_contact_pairs(n_cubes)}
+  </contact>
+  <actuator>
+    <position name="grip_x" joint="grip_x" kp="3000" ctrlrange="{-r} {r}"/>
+    <position name="grip_y" joint="grip_y" kp="3000" ctrlrange="{-r} {r}"/>
+    <position name="grip_z" joint="grip_z" kp="3000" ctrlrange="{z_lo} {z_hi}"/>
+    <position name="finger_l" joint="finger_l" kp="300" ctrlrange="0 {FINGER_OPEN}"
+              forcerange="-10 10"/>
+    <position name="finger_r" joint="finger_r" kp="300" ctrlrange="0 {FINGER_OPEN}"
+              forcerange="-10 10"/>
+  </actuator>
+</mujoco>"""

@@ -1,0 +1,71 @@
+"""A scripted, state-feedback controller for every achievable module.
+
+It proves the physics can do each module (tests/test_scripted.py) and is a reference "expert".
+It is stateless: each step's phase is read off the state, so it runs under jit/vmap/scan.
+Push goals are reached by carrying the cube (success only asks where the cube ends up).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from . import scene
+from .fetch_arm import MAX_DISPLACEMENT, ModularFetchArm
+from .modules import Kind
+
+OPEN, CLOSE = 1.0, -1.0
+_HOVER = 0.06  # approach height above a cube / a stack goal
+_ALIGN = 0.008  # xy alignment before descending
+_CARRY_SPEED = 0.5  # move a held cube at half speed
+_GRASPED_OPENING = 0.037 # finger joint below this with the cube at the grip site: held
+
+
+def _move_towards(grip, target, speed=1.0):
+    return jnp.clip((target - grip) / MAX_DISPLACEMENT, -speed, speed)
+
+
+def scripted_action(env: ModularFetchArm, state) -> jax.Array:
+    info = state.info
+    m = info["module"]
+    kind = env.modules.kind[m]
+    grip = info["gripper"]
+    goal = info["goals"][m]
+    cube = info["outcomes"][m]
+    opening = state.pipeline_state.qpos[3]
+
+    def act(target, finger, speed=1.0):
+        return jnp.concatenate([_move_towards(grip, target, speed), jnp.array([finger])])
+
+    # Reach: go to the goal.
+    reach = act(goal, OPEN)
+
+    # Grasp the module's cube: hover, align, descend, close.
+    to_cube = cube - grip
+    aligned = jnp.linalg.norm(to_cube[:2]) < _ALIGN
+    at_cube = aligned & (jnp.abs(to_cube[2]) < 0.01)
+    held = (jnp.linalg.norm(to_cube) < 0.025) & (opening < _GRASPED_OPENING)
+    hover = cube + jnp.array([0.0, 0.0, _HOVER])
+    approach = jnp.where(aligned, act(cube, OPEN), act(hover, OPEN))
+    grasp = jnp.where(at_cube, act(cube, CLOSE), approach)
+
+    # Pick & place / push: carry the held cube to the goal, lifting first when far.
+    lift = jnp.maximum(goal[2], scene.CUBE_REST_Z + 0.03)
+    far = jnp.linalg.norm((goal - cube)[:2]) > 0.02
+    carry_target = jnp.where(far, jnp.array([goal[0], goal[1], lift]), goal)
+    # Steer the cube, not the grip site: a held cube may sit a little off the site.
+    offset = grip - cube
+    carry = jnp.where(held, act(carry_target + offset, CLOSE, _CARRY_SPEED), grasp)
+
+    # Stack: carry above the goal, descend onto it, release, then move clear upwards.
+    above_goal = goal + jnp.array([0.0, 0.0, _HOVER])
+    over = jnp.linalg.norm((goal - cube)[:2]) < _ALIGN
+    stack_carry = jnp.where(over, act(goal + offset, CLOSE, _CARRY_SPEED),
+                            act(above_goal + offset, CLOSE, _CARRY_SPEED))
+    placed = (jnp.linalg.norm((goal - cube)[:2]) < 0.015) & (jnp.abs((goal - cube)[2]) < 0.008)
+    release = act(grip + jnp.array([0.0, 0.0, 0.05]), OPEN)
+    stack = jnp.where(placed, release, jnp.where(held, stack_carry, grasp))
+
+    idle = act(grip, OPEN)  # distractors: nothing to do
+    return jnp.select([kind == Kind.REACH, kind == Kind.STACK, kind == Kind.DISTRACT],
+                      [reach, stack, idle], carry)

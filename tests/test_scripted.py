@@ -1,0 +1,60 @@
+"""The physics can do every achievable module: a scripted controller solves each from random
+starts in MJX, holds a lifted cube between its fingers, and never solves a distractor module."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from curious_bench.tasks import scripted
+from curious_bench.tasks.modules import Kind
+
+EPISODES = 32
+
+
+@pytest.fixture(scope="module")
+def scripted_rollouts(paper_env):
+    env = paper_env
+
+    def episode(rng, module):
+        state = env.reset(rng, module)
+
+        def body(s, _):
+            s = env.step(s, scripted.scripted_action(env, s))
+            fingers = s.pipeline_state.qpos[3:5]
+            return s, (s.info["outcomes"][module], s.info["gripper"], fingers)
+
+        state, trace = jax.lax.scan(body, state, None, length=env.config.episode_length)
+        return state.metrics["success"], trace
+
+    run = jax.jit(jax.vmap(episode, in_axes=(0, None)))
+    keys = jax.random.split(jax.random.PRNGKey(7), EPISODES)
+    return {m: jax.device_get(run(keys, m)) for m in range(env.num_modules)}
+
+
+@pytest.mark.parametrize("name", ["reach", "push0", "pickplace0", "stack0on1"])
+def test_scripted_controller_solves_module(paper_env, scripted_rollouts, name):
+    module = paper_env.config.module_names.index(name)
+    success, _ = scripted_rollouts[module]
+    assert success.mean() >= 0.9, f"{name}: final-step success {success.mean():.2f}"
+
+
+def test_lifted_cube_stays_between_fingers(paper_env, scripted_rollouts):
+    module = paper_env.config.module_names.index("pickplace0")
+    _, (cube, grip, fingers) = scripted_rollouts[module]
+    lifted = cube[..., 2] > paper_env.modules.goal_low[module, 2] + 0.02
+    assert lifted.sum() > 100, "the controller should lift the cube in many steps"
+    offset = cube - grip
+    # Held: the cube's centre is between the two finger planes and close to the grip site.
+    between = (offset[..., 1] < fingers[..., 0]) & (-offset[..., 1] < fingers[..., 1])
+    near = np.linalg.norm(offset, axis=-1) < 0.03
+    assert np.all((between & near)[lifted]), "a lifted cube left the grasp"
+
+
+def test_scripted_controller_never_solves_distractors(paper_env, scripted_rollouts):
+    kinds = np.asarray(paper_env.modules.kind)
+    distractors = np.where(kinds == Kind.DISTRACT)[0]
+    assert len(distractors) == 2
+    for m in distractors:
+        success, _ = scripted_rollouts[int(m)]
+        assert success.sum() == 0

@@ -1,0 +1,183 @@
+"""The task family: registry, configs, module data, resets, and numerical health."""
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from curious_bench import tasks
+from curious_bench.tasks import modules as mod
+from curious_bench.tasks.wrappers import EpisodeResetWrapper
+
+# ---- registry and configs ------------------------------------------------------------------------
+
+
+def test_registry_covers_the_required_tasks():
+    ids = set(tasks.list_tasks())
+    assert "ModularFetch-4M-v1" in ids
+    assert {f"ModularFetch-4M{d}D-v1" for d in (2, 4, 6)} <= ids
+    assert "ModularFetch-10A-v1" in ids
+    assert tasks.task_config("ModularFetch-10A-v1").n_cubes == 3
+
+
+def test_unknown_task_lists_what_exists():
+    with pytest.raises(KeyError, match="ModularFetch-4M-v1"):
+        tasks.make("ModularFetch-99M-v1")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(n_cubes=0, modules=(mod.Module(mod.Kind.REACH),)), "n_cubes"),
+    (dict(n_cubes=1, modules=(mod.Module(mod.Kind.STACK, 0, 1),)), "Stack needs at least 2"),
+    (dict(n_distractors=-1), "n_distractors"),
+    (dict(n_cubes=2, modules=(mod.Module(mod.Kind.PUSH, 2),)), "cube 2"),
+    (dict(n_cubes=2, modules=(mod.Module(mod.Kind.DISTRACT, 0),)), "distractor 0"),
+    (dict(modules=()), "at least one module"),
+])
+def test_impossible_configs_raise_value_error(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        tasks.TaskConfig(**kwargs)
+
+
+@pytest.mark.parametrize("task_id", tasks.list_tasks())
+def test_every_task_traces_to_documented_shapes(task_id):
+    """Abstract evaluation (no compile) of reset and step for every registered task."""
+    env = tasks.make(task_id)
+    state = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    n = env.num_modules
+    assert state.obs.shape == (env.config.observation_size,)
+    assert env.config.observation_size == 10 + 15 * env.config.n_cubes + 3 * env.config.n_distractors
+    assert state.info["goals"].shape == (n, 3) and state.info["outcomes"].shape == (n, 3)
+    stepped = jax.eval_shape(env.step, state, jax.ShapeDtypeStruct((4,), jnp.float32))
+    assert jax.tree.structure(stepped) == jax.tree.structure(state)
+
+
+def test_paper_task_observation_is_40_dims():
+    assert tasks.task_config("ModularFetch-4M-v1").observation_size == 40
+    assert tasks.task_config("ModularFetch-4M4D-v1").observation_size == 52
+
+
+# ---- compiled behaviour: one task per distinct physics model, plus the most distractors ---------
+
+# The paper task (2 cubes) is compiled by the fixtures below; these add 1 and 3 cubes and the
+# largest distractor count.
+COMPILED = ["ModularFetch-1A-v1", "ModularFetch-10A-v1", "ModularFetch-4M12D-v1"]
+
+
+@pytest.mark.parametrize("task_id", COMPILED)
+def test_reset_and_step_jit_once_and_stay_finite(task_id):
+    env = tasks.make(task_id)
+    chex.clear_trace_counter()  # the counter is per function, shared by all envs
+    reset = jax.jit(chex.assert_max_traces(env.reset, n=1))
+    step = jax.jit(chex.assert_max_traces(env.step, n=1))
+    state = reset(jax.random.PRNGKey(1))
+    rng = jax.random.PRNGKey(2)
+    for _ in range(3):
+        rng, key = jax.random.split(rng)
+        state = step(state, jax.random.uniform(key, (4,), minval=-1, maxval=1))
+    state = reset(jax.random.PRNGKey(3))  # a second reset/step must not retrace
+    state = step(state, jnp.zeros(4))
+    assert state.obs.shape == (env.config.observation_size,)
+    assert np.all(np.isfinite(state.obs))
+    assert float(state.done) == 0.0
+
+
+# ---- modules as data -----------------------------------------------------------------------------
+
+
+def test_compute_reward_known_answers():
+    config = tasks.paper_task(1)
+    arrays = mod.module_arrays(config.modules, config.n_cubes)
+    goal = jnp.array([0.1, 0.0, 0.5])
+    near, far = goal + jnp.array([0.03, 0.0, 0.0]), goal + jnp.array([0.06, 0.0, 0.0])
+    grip_far, grip_on = goal + jnp.array([0.0, 0.0, 0.1]), goal
+    names = config.module_names
+    reach, stack = names.index("reach"), names.index("stack0on1")
+    r, s = mod.compute_reward(arrays, jnp.array([reach, reach, stack, stack]),
+                              jnp.stack([near, far, near, near]), goal,
+                              jnp.stack([grip_far, grip_far, grip_far, grip_on]))
+    np.testing.assert_array_equal(s, [True, False, True, False])
+    np.testing.assert_array_equal(r, [0.0, -1.0, 0.0, -1.0])
+
+
+def test_goals_lie_in_each_module_goal_space():
+    config = tasks.paper_task(2)
+    arrays = mod.module_arrays(config.modules, config.n_cubes)
+    goals = jax.vmap(mod.sample_goals, in_axes=(0, None))(
+        jax.random.split(jax.random.PRNGKey(0), 500), arrays)
+    assert np.all(goals >= arrays.goal_low - 1e-6) and np.all(goals <= arrays.goal_high + 1e-6)
+    push = config.module_names.index("push0")
+    np.testing.assert_allclose(goals[:, push, 2], arrays.goal_low[push, 2])  # on the table
+    pick = config.module_names.index("pickplace0")
+    assert np.ptp(goals[:, pick, 2]) > 0.3  # in the air too
+
+
+def test_achievable_series_grows_one_module_at_a_time():
+    previous = ()
+    for n in range(1, 14):
+        modules, cubes = mod.achievable_series(n)
+        assert modules[:-1] == previous and len(modules) == n
+        mod.validate_modules(modules, cubes, 0)
+        previous = modules
+    with pytest.raises(ValueError):
+        mod.achievable_series(14)
+
+
+# ---- resets, distractors, long random rollouts ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def random_rollout(paper_env):
+    """64 env slots x 160 steps (10 240 env steps) of random actions with real auto-resets."""
+    env = EpisodeResetWrapper(paper_env)
+
+    def rollout(rng):
+        state = jax.vmap(env.reset)(jax.random.split(rng, 64))
+
+        def body(s, key):
+            actions = jax.random.uniform(key, (64, 4), minval=-1.0, maxval=1.0)
+            s = jax.vmap(env.step)(s, actions)
+            return s, (s.obs, s.info["goals"], s.info["module"], s.info["distractors"],
+                       s.info["truncation"], s.info["outcomes"])
+
+        return jax.lax.scan(body, state, jax.random.split(rng, 160))[1]
+
+    return jax.device_get(jax.jit(rollout)(jax.random.PRNGKey(0)))
+
+
+def test_no_nan_over_ten_thousand_random_steps(random_rollout):
+    obs = random_rollout[0]
+    assert obs.shape[0] * obs.shape[1] >= 10_000
+    assert np.all(np.isfinite(obs))
+
+
+def test_each_episode_of_a_slot_gets_new_goals_and_modules(random_rollout):
+    _, goals, module, _, truncation, _ = random_rollout
+    ends = np.where(truncation[:, 0] > 0)[0]
+    assert len(ends) == 3  # steps 50, 100, 150 end episodes
+    # The step after each episode end starts a new episode: goals must change in every slot.
+    for t in ends:
+        assert np.all(np.any(goals[t + 1] != goals[t], axis=(1, 2)))
+    starts = np.concatenate([[0], ends + 1])
+    assert len(np.unique(module[starts], axis=0)) > 1  # modules drawn anew, too
+
+
+def test_distractors_walk_out_of_reach_and_apart(random_rollout):
+    *_, distractors, _, _ = random_rollout
+    step = np.linalg.norm(np.diff(distractors, axis=0)[..., :2], axis=-1)
+    assert 0.002 < np.median(step[step > 0]) < 0.02  # sigma = 5 mm per axis
+    assert np.all(distractors[..., 0] > 0.4)  # beyond the gripper's reach (|x| <= 0.25)
+    pair = np.linalg.norm(distractors[..., :, None, :2] - distractors[..., None, :, :2], axis=-1)
+    off_diagonal = ~np.eye(distractors.shape[2], dtype=bool)
+    assert pair[..., off_diagonal].min() >= 0.05 - 1e-6
+
+
+def test_cubes_start_apart_and_in_range(paper_env):
+    states = jax.jit(jax.vmap(paper_env.reset))(jax.random.split(jax.random.PRNGKey(3), 256))
+    ents = np.asarray(states.info["outcomes"])  # reach, push0 (cube 0), ..., stack0on1 (cube 0)
+    cube0 = np.asarray(states.pipeline_state.qpos[:, 5:8])
+    cube1 = np.asarray(states.pipeline_state.qpos[:, 12:15])
+    assert np.all(np.abs(cube0[:, :2]) <= 0.15) and np.all(np.abs(cube1[:, :2]) <= 0.15)
+    assert np.all(np.linalg.norm(cube0[:, :2], axis=1) >= 0.1)
+    assert np.all(np.linalg.norm(cube1[:, :2] - cube0[:, :2], axis=1) >= 0.1 - 1e-6)
+    del ents
