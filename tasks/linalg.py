@@ -1,75 +1,73 @@
-"""A pure-JAX Cholesky for MJX's small dense systems, swapped in while an env step is traced.
+"""MJX's small dense Cholesky solves, made safe to batch on a CPU.
 
 Why: under `jit(vmap(mjx.step))` at a batch of ~128+ on a 2-core CPU, jaxlib's batched LAPACK
 Cholesky (`lapack_spotrf_ffi`) can deadlock, both XLA intra-op threads waiting on each other
 (shared/DESIGN.md, "Known traps"). MJX calls `jax.scipy.linalg.cho_factor/cho_solve` on nv x nv
-matrices (nv = 17 for 2 cubes), small enough that an unrolled pure-JAX factorisation is cheap and
-vectorises over the batch like any other elementwise code. The swap is scoped to tracing our own
-step function, so no other code in the process sees it.
+matrices (nv = 17 for 2 cubes). Here each is a `custom_vmap` function whose batching rule is a
+sequential `lax.map` of the unbatched LAPACK call, so LAPACK only ever sees one matrix, whatever
+the nesting of vmaps (seeds x envs). A 17 x 17 factorisation takes about a microsecond, so the loop
+costs about as much as the batched call (measured in tests/test_linalg.py's note) and is ~2.5x
+faster than a pure-JAX factorisation. The swap is scoped to tracing our own step function, so no
+other code in the process sees it.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 
 import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
+from jax.custom_batching import custom_vmap
+
+_LAPACK_CHO_FACTOR = jsl.cho_factor
+_LAPACK_CHO_SOLVE = jsl.cho_solve
 
 
-def cholesky_lower(a: jax.Array) -> jax.Array:
-    """Lower-triangular L with L L^T = a, for a small symmetric positive-definite `a`.
+@functools.cache
+def _factor(lower: bool):
+    @custom_vmap
+    def factor(a):
+        return _LAPACK_CHO_FACTOR(a, lower=lower)[0]
 
-    Outer-product form in a rolled loop: O(1) trace and compile size whatever n is.
-    """
-    n = a.shape[-1]
-    rows = jnp.arange(n)
+    @factor.def_vmap
+    def _one_at_a_time(axis_size, in_batched, a):
+        del axis_size, in_batched  # the only input, so it is the batched one
+        return jax.lax.map(factor, a), True
 
-    def column(j, carry):
-        rest, l = carry  # rest: the Schur complement still to factor
-        col = rest[:, j] / jnp.sqrt(jnp.maximum(rest[j, j], 1e-30))
-        col = jnp.where(rows >= j, col, 0.0)
-        return rest - jnp.outer(col, col), l.at[:, j].set(col)
-
-    return jax.lax.fori_loop(0, n, column, (a, jnp.zeros_like(a)))[1]
+    return factor
 
 
-def _solve_lower(l: jax.Array, b: jax.Array) -> jax.Array:
-    """Solve L y = b by forward substitution (b a vector)."""
-    def row(i, y):
-        return y.at[i].set((b[i] - l[i] @ y) / l[i, i])
+@functools.cache
+def _solve(lower: bool):
+    @custom_vmap
+    def solve(c, b):
+        return _LAPACK_CHO_SOLVE((c, lower), b)
 
-    return jax.lax.fori_loop(0, l.shape[-1], row, jnp.zeros_like(b))
+    @solve.def_vmap
+    def _one_at_a_time(axis_size, in_batched, c, b):
+        c, b = (x if batched else jnp.broadcast_to(x, (axis_size,) + x.shape)
+                for x, batched in zip((c, b), in_batched))
+        return jax.lax.map(lambda cb: solve(*cb), (c, b)), True
 
-
-def _solve_upper(u: jax.Array, y: jax.Array) -> jax.Array:
-    """Solve U x = y by backward substitution (y a vector)."""
-    n = u.shape[-1]
-
-    def row(k, x):
-        i = n - 1 - k
-        return x.at[i].set((y[i] - u[i] @ x) / u[i, i])
-
-    return jax.lax.fori_loop(0, n, row, jnp.zeros_like(y))
+    return solve
 
 
 def cho_factor(a, lower=False, overwrite_a=False, check_finite=True):
     del overwrite_a, check_finite
-    l = cholesky_lower(a)
-    return (l if lower else l.T), lower
+    return _factor(bool(lower))(jnp.asarray(a)), lower
 
 
 def cho_solve(c_and_lower, b, overwrite_b=False, check_finite=True):
     del overwrite_b, check_finite
     c, lower = c_and_lower
-    l, b = (c if lower else c.T), jnp.asarray(b)
-    solve = lambda v: _solve_upper(l.T, _solve_lower(l, v))
-    return solve(b) if b.ndim == 1 else jax.vmap(solve, in_axes=1, out_axes=1)(b)
+    return _solve(bool(lower))(jnp.asarray(c), jnp.asarray(b))
 
 
 @contextlib.contextmanager
 def small_cholesky():
-    """Within this block, `jax.scipy.linalg.cho_factor/cho_solve` are the pure-JAX versions."""
+    """Within this block, `jax.scipy.linalg.cho_factor/cho_solve` are the batch-safe versions."""
     saved = jsl.cho_factor, jsl.cho_solve
     jsl.cho_factor, jsl.cho_solve = cho_factor, cho_solve
     try:

@@ -27,7 +27,7 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    return sorted(TASKS)
+    return list(TASKS)  # registration order: 4M, 4M1D..4M12D, 1A..13A
 
 
 def task_config(task_id: str) -> TaskConfig:
