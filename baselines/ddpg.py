@@ -1,0 +1,142 @@
+"""DDPG on M-UVFA inputs as pure functions, with the Baselines HER hyperparameters (SPEC §2).
+
+Fetch episodes only truncate, so the critic always bootstraps (no terminal mask); its target is
+clipped to [-1/(1-γ), 0], the range of returns of a -1/0 reward.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from . import networks as nets
+from .replay import Transitions
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPGConfig:
+    gamma: float = 0.98  # 1 - 1/T at T = 50
+    polyak: float = 0.95  # target <- polyak * target + (1 - polyak) * main, once per cycle
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    action_l2: float = 1.0  # weight of mean(a²) in the actor loss (max_u = 1)
+    noise_sigma: float = 0.2  # Gaussian exploration noise, as a fraction of max action
+    random_eps: float = 0.3  # share of uniformly random exploration actions
+    hidden: Sequence[int] = nets.HIDDEN
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(self.hidden))  # hashable: configs are jit-static
+
+    @property
+    def clip_return(self) -> float:
+        return 1.0 / (1.0 - self.gamma)
+
+
+@struct.dataclass
+class Learner:
+    actor: dict
+    critic: dict
+    target_actor: dict
+    target_critic: dict
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    norm: nets.InputNorm
+
+
+def _networks(config: DDPGConfig, action_size: int):
+    hidden = tuple(config.hidden)
+    return nets.Actor(action_size, hidden), nets.Critic(hidden)
+
+
+def _optimisers(config: DDPGConfig):
+    return optax.adam(config.actor_lr), optax.adam(config.critic_lr)
+
+
+def init(key: jax.Array, obs_size: int, num_modules: int, action_size: int,
+         config: DDPGConfig) -> Learner:
+    actor_net, critic_net = _networks(config, action_size)
+    actor_opt, critic_opt = _optimisers(config)
+    x = jnp.zeros((1, obs_size + 4 * num_modules))
+    actor_key, critic_key = jax.random.split(key)
+    actor = actor_net.init(actor_key, x)
+    critic = critic_net.init(critic_key, x, jnp.zeros((1, action_size)))
+    return Learner(actor, critic, actor, critic, actor_opt.init(actor), critic_opt.init(critic),
+                   nets.input_norm_init(obs_size, num_modules))
+
+
+def action_size(learner: Learner, config: DDPGConfig) -> int:
+    """Read from the actor's output layer, so callers need not carry it around."""
+    return learner.actor["params"]["MLP_0"][f"Dense_{len(config.hidden)}"]["bias"].shape[-1]
+
+
+def policy(learner: Learner, config: DDPGConfig, obs, module, goal) -> jax.Array:
+    """Noise-free actions of the main actor (evaluation mode)."""
+    actor_net, _ = _networks(config, action_size(learner, config))
+    return actor_net.apply(learner.actor, nets.features(learner.norm, obs, module, goal))
+
+
+def explore(key: jax.Array, action: jax.Array, config: DDPGConfig) -> jax.Array:
+    """Baselines' exploration: a + σ·N(0,1), clipped; w.p. random_eps a uniform action instead."""
+    noise_key, coin_key, uniform_key = jax.random.split(key, 3)
+    noisy = jnp.clip(action + config.noise_sigma * jax.random.normal(noise_key, action.shape),
+                     -1.0, 1.0)
+    uniform = jax.random.uniform(uniform_key, action.shape, minval=-1.0, maxval=1.0)
+    coin = jax.random.bernoulli(coin_key, config.random_eps, action.shape[:-1])
+    return jnp.where(coin[..., None], uniform, noisy)
+
+
+# ---- losses --------------------------------------------------------------------------------
+
+def critic_target(learner: Learner, config: DDPGConfig, batch: Transitions) -> jax.Array:
+    """r + γ Q'(s', π'(s')), clipped to [-1/(1-γ), 0]; always bootstraps (truncation only)."""
+    actor_net, critic_net = _networks(config, batch.action.shape[-1])
+    x_next = nets.features(learner.norm, batch.next_obs, batch.module, batch.next_goal)
+    q_next = critic_net.apply(learner.target_critic, x_next,
+                              actor_net.apply(learner.target_actor, x_next))
+    target = batch.reward + config.gamma * q_next
+    return jax.lax.stop_gradient(jnp.clip(target, -config.clip_return, 0.0))
+
+
+def critic_loss(critic_params, learner: Learner, config: DDPGConfig, batch: Transitions):
+    _, critic_net = _networks(config, batch.action.shape[-1])
+    x = nets.features(learner.norm, batch.obs, batch.module, batch.goal)
+    q = critic_net.apply(critic_params, x, batch.action)
+    return jnp.mean((critic_target(learner, config, batch) - q) ** 2), q
+
+
+def actor_loss(actor_params, learner: Learner, config: DDPGConfig, batch: Transitions):
+    """-Q(s, π(s)) + action_l2 · mean(π(s)²), through the main critic."""
+    actor_net, critic_net = _networks(config, batch.action.shape[-1])
+    x = nets.features(learner.norm, batch.obs, batch.module, batch.goal)
+    action = actor_net.apply(actor_params, x)
+    q = critic_net.apply(learner.critic, x, action)
+    return -jnp.mean(q) + config.action_l2 * jnp.mean(action ** 2)
+
+
+# ---- updates -------------------------------------------------------------------------------
+
+def update(learner: Learner, config: DDPGConfig, batch: Transitions) -> tuple[Learner, dict]:
+    """One Adam step on critic and actor, both gradients taken at the current parameters
+    (as Baselines does)."""
+    (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(
+        learner.critic, learner, config, batch)
+    a_loss, a_grad = jax.value_and_grad(actor_loss)(learner.actor, learner, config, batch)
+    actor_tx, critic_tx = _optimisers(config)
+    a_step, actor_opt = actor_tx.update(a_grad, learner.actor_opt, learner.actor)
+    c_step, critic_opt = critic_tx.update(c_grad, learner.critic_opt, learner.critic)
+    learner = learner.replace(actor=optax.apply_updates(learner.actor, a_step),
+                              critic=optax.apply_updates(learner.critic, c_step),
+                              actor_opt=actor_opt, critic_opt=critic_opt)
+    return learner, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
+
+
+def polyak_update(learner: Learner, config: DDPGConfig) -> Learner:
+    """Targets track the main networks slowly; called once per cycle."""
+    mix = lambda target, main: config.polyak * target + (1.0 - config.polyak) * main
+    return learner.replace(target_actor=jax.tree.map(mix, learner.target_actor, learner.actor),
+                           target_critic=jax.tree.map(mix, learner.target_critic, learner.critic))

@@ -1,0 +1,160 @@
+"""The whole training run as one XLA program (purejaxrl style).
+
+`make_train(env, config, selector)` returns `train(key) -> (final_state, records)`, built from
+nested `lax.scan`s: epochs -> cycles -> [collect n_envs episodes, store, update the normaliser,
+n_updates DDPG updates, Polyak] then a noise-free evaluation. `jax.jit(jax.vmap(train))(keys)`
+runs several seeds in one compile. `records` holds one entry per epoch (leading axis n_epochs).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from . import ddpg, networks, replay
+from . import selectors as sel
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    n_envs: int = 2  # exploration rollouts per cycle (Baselines: rollout_batch_size per worker)
+    n_epochs: int = 50
+    cycles_per_epoch: int = 10
+    n_updates: int = 40  # DDPG updates per cycle
+    batch_size: int = 256
+    buffer_episodes: int = 20_000  # 1e6 transitions at T = 50, as Baselines
+    n_eval: int = 10  # noise-free episodes per epoch, spread evenly over achievable modules
+    her_k: int = 4  # HER "future" ratio: relabel probability 1 - 1/(1+k)
+    ddpg: ddpg.DDPGConfig = ddpg.DDPGConfig()
+
+    def __post_init__(self):
+        for name in ("n_envs", "n_epochs", "cycles_per_epoch", "n_updates", "batch_size",
+                     "buffer_episodes", "n_eval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.n_envs > self.buffer_episodes:
+            raise ValueError("buffer_episodes must hold at least one cycle's n_envs episodes")
+
+
+@struct.dataclass
+class TrainState:
+    learner: ddpg.Learner
+    buffer: replay.ReplayBuffer
+    selector: Any
+    key: jax.Array
+
+
+def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
+            module: jax.Array, noisy: bool) -> tuple[replay.Episodes, jax.Array]:
+    """One episode of `module`; returns it (no leading axis) and its final-step success."""
+    reset_key, noise_key = jax.random.split(key)
+    first = env.reset(reset_key, module)
+
+    def step(state, step_key):
+        info = state.info
+        action = ddpg.policy(learner, cfg, state.obs, info["module"], info["goals"][info["module"]])
+        if noisy:
+            action = ddpg.explore(step_key, action, cfg)
+        seen = (state.obs, info["outcomes"], info["gripper"], info["goals"])
+        return env.step(state, action), (seen, action)
+
+    horizon = env.config.episode_length
+    last, (seen, actions) = jax.lax.scan(step, first, jax.random.split(noise_key, horizon))
+    final = (last.obs, last.info["outcomes"], last.info["gripper"], last.info["goals"])
+    obs, outcomes, gripper, goals = jax.tree.map(
+        lambda xs, x: jnp.concatenate([xs, x[None]]), seen, final)
+    episode = replay.Episodes(obs=obs, actions=actions, outcomes=outcomes, gripper=gripper,
+                              goals=goals, module=last.info["module"], moved=last.info["moved"])
+    return episode, last.metrics["success"]
+
+
+def rollouts(env, learner, cfg, key, modules, noisy: bool):
+    keys = jax.random.split(key, modules.shape[0])
+    return jax.vmap(lambda k, m: rollout(env, learner, cfg, k, m, noisy))(keys, modules)
+
+
+def update_normaliser(learner: ddpg.Learner, env, config: TrainConfig,
+                      episodes: replay.Episodes, key: jax.Array) -> ddpg.Learner:
+    """As Baselines: statistics of HER-relabelled transitions drawn from the new episodes only."""
+    n = episodes.module.shape[0]
+    fresh = replay.ReplayBuffer(episodes, jnp.zeros((), jnp.int32), jnp.asarray(n, jnp.int32))
+    batch = replay.sample(fresh, key, n * episodes.horizon, env.compute_reward,
+                          relabel_p=replay.future_p(config.her_k))
+    norm = networks.input_norm_update(learner.norm, batch.obs, batch.module, batch.goal)
+    return learner.replace(norm=norm)
+
+
+def learn(learner, buffer, env, config: TrainConfig, key):
+    """n_updates DDPG steps on minibatches from the buffer, then one Polyak target update."""
+
+    def one_update(learner, update_key):
+        batch = replay.sample(buffer, update_key, config.batch_size, env.compute_reward,
+                              relabel_p=replay.future_p(config.her_k))
+        return ddpg.update(learner, config.ddpg, batch)
+
+    learner, metrics = jax.lax.scan(one_update, learner, jax.random.split(key, config.n_updates))
+    return ddpg.polyak_update(learner, config.ddpg), jax.tree.map(jnp.mean, metrics)
+
+
+def eval_modules(env, n_eval: int) -> np.ndarray:
+    """Round-robin over achievable modules: balanced per-module counts (goals stay random)."""
+    achievable = np.flatnonzero(np.asarray(env.modules.achievable))
+    return achievable[np.arange(n_eval) % achievable.size].astype(np.int32)
+
+
+def evaluate(env, learner, config: TrainConfig, key) -> dict:
+    """Noise-free success per module (NaN where not evaluated) and its mean over achievable ones.
+    These episodes are never stored."""
+    modules = jnp.asarray(eval_modules(env, config.n_eval))
+    _, success = rollouts(env, learner, config.ddpg, key, modules, noisy=False)
+    one_hot = jax.nn.one_hot(modules, env.num_modules)
+    count = one_hot.sum(0)
+    per_module = jnp.where(count > 0, (one_hot * success[:, None]).sum(0) / count, jnp.nan)
+    return {"eval_success": per_module, "eval_success_mean": jnp.nanmean(per_module)}
+
+
+def make_train(env, config: TrainConfig, selector: sel.ModuleSelector = sel.uniform()):
+    """`train(key) -> (TrainState, records)`; jit- and vmap-able (all shapes static)."""
+    horizon = env.config.episode_length
+
+    def init(key) -> TrainState:
+        learner_key, key = jax.random.split(key)
+        learner = ddpg.init(learner_key, env.observation_size, env.num_modules, env.action_size,
+                            config.ddpg)
+        buffer = replay.init(config.buffer_episodes, horizon, env.observation_size,
+                             env.num_modules, env.action_size)
+        return TrainState(learner, buffer, selector.init(env.num_modules), key)
+
+    def cycle(state: TrainState, _):
+        key, module_key, collect_key, norm_key, learn_key = jax.random.split(state.key, 5)
+        modules = sel.select(selector, state.selector, module_key, config.n_envs)
+        episodes, success = rollouts(env, state.learner, config.ddpg, collect_key, modules,
+                                     noisy=True)
+        buffer = replay.add(state.buffer, episodes)
+        learner = update_normaliser(state.learner, env, config, episodes, norm_key)
+        learner, metrics = learn(learner, buffer, env, config, learn_key)
+        selector_state = selector.update(state.selector, modules, success)
+        metrics["train_success"] = success.mean()
+        return TrainState(learner, buffer, selector_state, key), metrics
+
+    def epoch(state: TrainState, _):
+        state, metrics = jax.lax.scan(cycle, state, None, config.cycles_per_epoch)
+        key, eval_key = jax.random.split(state.key)
+        records = jax.tree.map(jnp.mean, metrics)
+        records.update(evaluate(env, state.learner, config, eval_key))
+        records["selector_probs"] = selector.probs(state.selector)
+        return state.replace(key=key), records
+
+    def train(key):
+        state, records = jax.lax.scan(epoch, init(key), None, config.n_epochs)
+        per_epoch = config.cycles_per_epoch * config.n_envs
+        records["episodes"] = per_epoch * jnp.arange(1, config.n_epochs + 1)
+        records["env_steps"] = records["episodes"] * horizon
+        return state, records
+
+    return train
