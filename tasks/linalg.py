@@ -67,7 +67,14 @@ def cho_solve(c_and_lower, b, overwrite_b=False, check_finite=True):
 
 @contextlib.contextmanager
 def small_cholesky():
-    """Within this block, `jax.scipy.linalg.cho_factor/cho_solve` are the batch-safe versions."""
+    """Within this block, `jax.scipy.linalg.cho_factor/cho_solve` are the batch-safe versions.
+
+    CPU only: the deadlock is in the CPU thread pool, and on a GPU one batched solver call is what
+    makes MJX fast, so there the block changes nothing.
+    """
+    if jax.default_backend() != "cpu":
+        yield
+        return
     saved = jsl.cho_factor, jsl.cho_solve
     jsl.cho_factor, jsl.cho_solve = cho_factor, cho_solve
     try:
