@@ -31,9 +31,10 @@ GRIPPER_Z_MAX = TABLE_TOP_Z + 0.5
 class PhysicsSettings:
     """Simulation settings; the defaults are the coarsest at which scripted grasp/lift/stack work.
 
-    Measured with tests/test_scripted.py's controller over 32 random starts (README, "Physics"):
-    0.005 s x 8 substeps stacks in 31/32; 0.01 x 4 and 0.008 x 5 grasp and lift but stack in
-    only 4-5/32 (the released cube slides off), also with 8 solver iterations.
+    Measured with the scripted controller over 32 random starts (README, "Physics settings";
+    `python benchmarks/scripted_settings.py`). 0.01 s x 4 substeps also reaches >= 0.97 final
+    success on every module, but a lifted cube sometimes leaves the grasp mid-carry
+    (tests/test_scripted.py fails there), so the default stays at 0.005 s x 8.
     """
 
     timestep: float = 0.005

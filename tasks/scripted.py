@@ -18,7 +18,8 @@ OPEN, CLOSE = 1.0, -1.0
 _HOVER = 0.06  # approach height above a cube / a stack goal
 _ALIGN = 0.008  # xy alignment before descending
 _CARRY_SPEED = 0.5  # move a held cube at half speed
-_GRASPED_OPENING = 0.037 # finger joint below this with the cube at the grip site: held
+_GRASPED_OPENING = 0.037
+_RELEASED_OPENING = 0.045 # finger joint below this with the cube at the grip site: held
 
 
 def _move_towards(grip, target, speed=1.0):
@@ -63,7 +64,9 @@ def scripted_action(env: ModularFetchArm, state) -> jax.Array:
     stack_carry = jnp.where(over, act(goal + offset, CLOSE, _CARRY_SPEED),
                             act(above_goal + offset, CLOSE, _CARRY_SPEED))
     placed = (jnp.linalg.norm((goal - cube)[:2]) < 0.015) & (jnp.abs((goal - cube)[2]) < 0.008)
-    release = act(grip + jnp.array([0.0, 0.0, 0.05]), OPEN)
+    # Open in place first; lifting while the fingers still grip drags the cube off the stack.
+    released = opening > _RELEASED_OPENING
+    release = jnp.where(released, act(grip + jnp.array([0.0, 0.0, 0.05]), OPEN), act(grip, OPEN))
     stack = jnp.where(placed, release, jnp.where(held, stack_carry, grasp))
 
     idle = act(grip, OPEN)  # distractors: nothing to do
