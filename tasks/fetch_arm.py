@@ -152,8 +152,8 @@ class ModularFetchArm(PipelineEnv):
         """Cube xy by rejection: within the start range, >= 10 cm from gripper and each other.
 
         Each cube takes the first of a fixed number of candidates that fits (jit-friendly
-        rejection). If none fits, it takes a corner of the start square instead (rare; measured
-        in the tests).
+        rejection). If none fits, it takes a corner of the start square instead; that corner is
+        >= 10 cm from the gripper but not checked against the other cubes.
         """
         centre = jnp.asarray(scene.GRIPPER_START[:2])
         placed = [centre]

@@ -18,8 +18,8 @@ OPEN, CLOSE = 1.0, -1.0
 _HOVER = 0.06  # approach height above a cube / a stack goal
 _ALIGN = 0.008  # xy alignment before descending
 _CARRY_SPEED = 0.5  # move a held cube at half speed
-_GRASPED_OPENING = 0.037
-_RELEASED_OPENING = 0.045 # finger joint below this with the cube at the grip site: held
+_GRASPED_OPENING = 0.037  # finger joint below this with the cube at the grip site: held
+_RELEASED_OPENING = 0.045  # finger joint above this: the cube is let go
 
 
 def _move_towards(grip, target, speed=1.0):
@@ -55,7 +55,7 @@ def scripted_action(env: ModularFetchArm, state) -> jax.Array:
     far = jnp.linalg.norm((goal - cube)[:2]) > 0.02
     carry_target = jnp.where(far, jnp.array([goal[0], goal[1], lift]), goal)
     # Steer the cube, not the grip site: a held cube may sit a little off the site.
-    offset = grip - cube
+    offset = -to_cube
     carry = jnp.where(held, act(carry_target + offset, CLOSE, _CARRY_SPEED), grasp)
 
     # Stack: carry above the goal, descend onto it, release, then move clear upwards.

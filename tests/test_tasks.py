@@ -174,10 +174,9 @@ def test_distractors_walk_out_of_reach_and_apart(random_rollout):
 
 def test_cubes_start_apart_and_in_range(paper_env):
     states = jax.jit(jax.vmap(paper_env.reset))(jax.random.split(jax.random.PRNGKey(3), 256))
-    ents = np.asarray(states.info["outcomes"])  # reach, push0 (cube 0), ..., stack0on1 (cube 0)
-    cube0 = np.asarray(states.pipeline_state.qpos[:, 5:8])
-    cube1 = np.asarray(states.pipeline_state.qpos[:, 12:15])
+    a0, a1 = paper_env._cube_qpos
+    cube0 = np.asarray(states.pipeline_state.qpos[:, a0:a0 + 3])
+    cube1 = np.asarray(states.pipeline_state.qpos[:, a1:a1 + 3])
     assert np.all(np.abs(cube0[:, :2]) <= 0.15) and np.all(np.abs(cube1[:, :2]) <= 0.15)
     assert np.all(np.linalg.norm(cube0[:, :2], axis=1) >= 0.1)
     assert np.all(np.linalg.norm(cube1[:, :2] - cube0[:, :2], axis=1) >= 0.1 - 1e-6)
-    del ents
