@@ -9,6 +9,7 @@ with random modules and flat HER differ in a component rather than in a copied t
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -35,6 +36,17 @@ def uniform() -> ModuleSelector:
         return state
 
     return ModuleSelector(init, probs, update)
+
+
+@dataclasses.dataclass(frozen=True)
+class Uniform:
+    """Selector config (hashable, JSON-able); `build()` gives the pure functions."""
+
+    def build(self) -> ModuleSelector:
+        return uniform()
+
+
+SelectorConfig = Any  # any frozen dataclass with `build() -> ModuleSelector`
 
 
 def select(selector: ModuleSelector, state, key: jax.Array, n: int) -> jax.Array:

@@ -1,9 +1,13 @@
 """The whole training run as one XLA program (purejaxrl style).
 
-`make_train(env, config, selector)` returns `train(key) -> (final_state, records)`, built from
-nested `lax.scan`s: epochs -> cycles -> [collect n_envs episodes, store, update the normaliser,
-n_updates DDPG updates, Polyak] then a noise-free evaluation. `jax.jit(jax.vmap(train))(keys)`
-runs several seeds in one compile. `records` holds one entry per epoch (leading axis n_epochs).
+`make_train(env, config, agent)` returns a `Trainer`:
+  trainer.init(key) -> TrainState
+  trainer.run(state, n_epochs) -> (state, records)   # resumable: run(run(s, a), b) == run(s, a+b)
+  trainer(key) -> (state, records)                   # init + config.n_epochs epochs
+built from nested `lax.scan`s: epochs -> cycles -> [collect n_envs episodes, store, update the
+normaliser, n_updates DDPG updates, Polyak] then a noise-free evaluation.
+`jax.jit(jax.vmap(trainer))(keys)` runs several seeds in one compile. `records` holds one entry
+per epoch (leading axis n_epochs).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from . import ddpg, networks, replay
+from . import agents, ddpg, networks, replay
 from . import selectors as sel
 
 
@@ -30,7 +34,6 @@ class TrainConfig:
     buffer_episodes: int = 20_000  # 1e6 transitions at T = 50, as Baselines
     n_eval: int = 10  # noise-free episodes per epoch, spread evenly over achievable modules
     her_k: int = 4  # HER "future" ratio: relabel probability 1 - 1/(1+k)
-    ddpg: ddpg.DDPGConfig = ddpg.DDPGConfig()
 
     def __post_init__(self):
         for name in ("n_envs", "n_epochs", "cycles_per_epoch", "n_updates", "batch_size",
@@ -38,7 +41,8 @@ class TrainConfig:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.n_envs > self.buffer_episodes:
-            raise ValueError("buffer_episodes must hold at least one cycle's n_envs episodes")
+            raise ValueError(f"buffer_episodes ({self.buffer_episodes}) must hold at least one "
+                             f"cycle's n_envs ({self.n_envs}) episodes")
 
 
 @struct.dataclass
@@ -47,6 +51,7 @@ class TrainState:
     buffer: replay.ReplayBuffer
     selector: Any
     key: jax.Array
+    epoch: jax.Array  # () int32: epochs completed, so a resumed run counts env steps on
 
 
 def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
@@ -89,16 +94,16 @@ def update_normaliser(learner: ddpg.Learner, env, config: TrainConfig,
     return learner.replace(norm=norm)
 
 
-def learn(learner, buffer, env, config: TrainConfig, key):
+def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key):
     """n_updates DDPG steps on minibatches from the buffer, then one Polyak target update."""
 
     def one_update(learner, update_key):
         batch = replay.sample(buffer, update_key, config.batch_size, env.compute_reward,
                               relabel_p=replay.future_p(config.her_k))
-        return ddpg.update(learner, config.ddpg, batch)
+        return ddpg.update(learner, agent.ddpg, batch)
 
     learner, metrics = jax.lax.scan(one_update, learner, jax.random.split(key, config.n_updates))
-    return ddpg.polyak_update(learner, config.ddpg), jax.tree.map(jnp.mean, metrics)
+    return ddpg.polyak_update(learner, agent.ddpg), jax.tree.map(jnp.mean, metrics)
 
 
 def eval_modules(env, n_eval: int) -> np.ndarray:
@@ -107,54 +112,73 @@ def eval_modules(env, n_eval: int) -> np.ndarray:
     return achievable[np.arange(n_eval) % achievable.size].astype(np.int32)
 
 
-def evaluate(env, learner, config: TrainConfig, key) -> dict:
+def evaluate(env, learner, config: TrainConfig, agent: agents.Agent, key) -> dict:
     """Noise-free success per module (NaN where not evaluated) and its mean over achievable ones.
     These episodes are never stored."""
     modules = jnp.asarray(eval_modules(env, config.n_eval))
-    _, success = rollouts(env, learner, config.ddpg, key, modules, noisy=False)
+    _, success = rollouts(env, learner, agent.ddpg, key, modules, noisy=False)
     one_hot = jax.nn.one_hot(modules, env.num_modules)
     count = one_hot.sum(0)
     per_module = jnp.where(count > 0, (one_hot * success[:, None]).sum(0) / count, jnp.nan)
     return {"eval_success": per_module, "eval_success_mean": jnp.nanmean(per_module)}
 
 
-def make_train(env, config: TrainConfig, selector: sel.ModuleSelector = sel.uniform()):
-    """`train(key) -> (TrainState, records)`; jit- and vmap-able (all shapes static)."""
-    horizon = env.config.episode_length
+class Trainer:
+    """The training program of one (task, agent, budget); every method is pure and jittable."""
 
-    def init(key) -> TrainState:
+    def __init__(self, env, config: TrainConfig, agent: agents.Agent):
+        self.env, self.config, self.agent = env, config, agent
+        self.selector = agent.selector.build()
+
+    def init(self, key: jax.Array) -> TrainState:
+        env, config, agent = self.env, self.config, self.agent
         learner_key, key = jax.random.split(key)
         learner = ddpg.init(learner_key, env.observation_size, env.num_modules, env.action_size,
-                            config.ddpg)
-        buffer = replay.init(config.buffer_episodes, horizon, env.observation_size,
-                             env.num_modules, env.action_size)
-        return TrainState(learner, buffer, selector.init(env.num_modules), key)
+                            agent.ddpg)
+        buffer = replay.init(config.buffer_episodes, env.config.episode_length,
+                             env.observation_size, env.num_modules, env.action_size)
+        return TrainState(learner, buffer, self.selector.init(env.num_modules), key,
+                          jnp.zeros((), jnp.int32))
 
-    def cycle(state: TrainState, _):
+    def cycle(self, state: TrainState, _):
+        env, config, agent, selector = self.env, self.config, self.agent, self.selector
         key, module_key, collect_key, norm_key, learn_key = jax.random.split(state.key, 5)
         modules = sel.select(selector, state.selector, module_key, config.n_envs)
-        episodes, success = rollouts(env, state.learner, config.ddpg, collect_key, modules,
+        episodes, success = rollouts(env, state.learner, agent.ddpg, collect_key, modules,
                                      noisy=True)
         buffer = replay.add(state.buffer, episodes)
         learner = update_normaliser(state.learner, env, config, episodes, norm_key)
-        learner, metrics = learn(learner, buffer, env, config, learn_key)
+        learner, metrics = learn(learner, buffer, env, config, agent, learn_key)
         selector_state = selector.update(state.selector, modules, success)
         metrics["train_success"] = success.mean()
-        return TrainState(learner, buffer, selector_state, key), metrics
+        return state.replace(learner=learner, buffer=buffer, selector=selector_state,
+                             key=key), metrics
 
-    def epoch(state: TrainState, _):
-        state, metrics = jax.lax.scan(cycle, state, None, config.cycles_per_epoch)
+    def epoch(self, state: TrainState, _):
+        state, metrics = jax.lax.scan(self.cycle, state, None, self.config.cycles_per_epoch)
         key, eval_key = jax.random.split(state.key)
         records = jax.tree.map(jnp.mean, metrics)
-        records.update(evaluate(env, state.learner, config, eval_key))
-        records["selector_probs"] = selector.probs(state.selector)
-        return state.replace(key=key), records
+        records.update(evaluate(self.env, state.learner, self.config, self.agent, eval_key))
+        records["selector_probs"] = self.selector.probs(state.selector)
+        epoch = state.epoch + 1
+        records["epoch"] = epoch
+        records["episodes"] = epoch * self.episodes_per_epoch
+        records["env_steps"] = records["episodes"] * self.env.config.episode_length
+        return state.replace(key=key, epoch=epoch), records
 
-    def train(key):
-        state, records = jax.lax.scan(epoch, init(key), None, config.n_epochs)
-        per_epoch = config.cycles_per_epoch * config.n_envs
-        records["episodes"] = per_epoch * jnp.arange(1, config.n_epochs + 1)
-        records["env_steps"] = records["episodes"] * horizon
-        return state, records
+    @property
+    def episodes_per_epoch(self) -> int:
+        """Training episodes collected per epoch (evaluation episodes are not counted)."""
+        return self.config.cycles_per_epoch * self.config.n_envs
 
-    return train
+    def run(self, state: TrainState, n_epochs: int):
+        """`n_epochs` more epochs from `state` (static count); records have leading axis n_epochs."""
+        return jax.lax.scan(self.epoch, state, None, n_epochs)
+
+    def __call__(self, key: jax.Array):
+        return self.run(self.init(key), self.config.n_epochs)
+
+
+def make_train(env, config: TrainConfig, agent: agents.Agent = agents.MUVFA_RANDOM) -> Trainer:
+    """The whole run of `agent` on `env` under `config`; `make_train(...)(key)` trains."""
+    return Trainer(env, config, agent)

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from curious_bench.baselines import ddpg, networks, replay, selectors, standin
+from curious_bench.baselines import agents, ddpg, networks, replay, selectors, standin
 from curious_bench.baselines import train as tr
 from curious_bench.tasks import modules as mod
 
@@ -299,16 +299,15 @@ def test_her_relabelled_share_and_rewards():
 
 
 def test_her_rewards_match_compute_reward_on_real_rollouts(env):
-    config = tr.TrainConfig(n_envs=16, buffer_episodes=16,
-                            ddpg=ddpg.DDPGConfig(hidden=PROBE_HIDDEN))
-    learner = _probe_learner(config.ddpg, env.observation_size, env.num_modules)
+    probe = ddpg.DDPGConfig(hidden=PROBE_HIDDEN)
+    learner = _probe_learner(probe, env.observation_size, env.num_modules)
     modules = jnp.arange(16) % env.num_modules
     horizon = env.config.episode_length
 
     @jax.jit
     def collect_and_sample(key):
         collect_key, sample_key = jax.random.split(key)
-        episodes, success = tr.rollouts(env, learner, config.ddpg, collect_key, modules,
+        episodes, success = tr.rollouts(env, learner, probe, collect_key, modules,
                                         noisy=True)
         buffer = replay.add(replay.init(16, horizon, env.observation_size, env.num_modules),
                             episodes)
@@ -371,9 +370,10 @@ def test_eval_modules_cover_achievable_evenly(env):
 
 
 def test_evaluate_reports_achievable_modules_only(env):
-    config = tr.TrainConfig(n_eval=6, ddpg=ddpg.DDPGConfig(hidden=PROBE_HIDDEN))
-    learner = _probe_learner(config.ddpg, env.observation_size, env.num_modules)
-    records = jax.jit(lambda k: tr.evaluate(env, learner, config, k))(jax.random.key(0))
+    config = tr.TrainConfig(n_eval=6)
+    agent = agents.Agent("probe", "probe-sized networks", ddpg=ddpg.DDPGConfig(hidden=PROBE_HIDDEN))
+    learner = _probe_learner(agent.ddpg, env.observation_size, env.num_modules)
+    records = jax.jit(lambda k: tr.evaluate(env, learner, config, agent, k))(jax.random.key(0))
     per_module = np.asarray(records["eval_success"])
     assert np.all(np.isfinite(per_module[:2])) and np.isnan(per_module[2])  # distractor skipped
     assert float(records["eval_success_mean"]) == pytest.approx(per_module[:2].mean())

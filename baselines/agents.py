@@ -1,0 +1,69 @@
+"""Agents as data: one frozen config per agent, and a registry keyed by name.
+
+An agent is everything that distinguishes CURIOUS from its baselines, and nothing else: its
+module selector, whether it self-evaluates, how a minibatch is split over module buffers, how
+goals are laid out for the networks, and its DDPG hyperparameters. The training program
+(`train.make_train`) reads these fields; adding an agent means registering a new `Agent`
+(see `examples/` and the README), never editing the training loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+from . import ddpg
+from . import selectors as sel
+
+
+@dataclasses.dataclass(frozen=True)
+class Agent:
+    name: str
+    description: str
+    selector: sel.SelectorConfig = sel.Uniform()
+    self_eval_p: float = 0.0  # share of rollouts that are noise-free self-evaluations
+    interest_replay: bool = False  # split minibatches over per-module "moved" buffers
+    goal_layout: Literal["modular", "flat"] = "modular"
+    ddpg: ddpg.DDPGConfig = ddpg.DDPGConfig()
+
+    def __post_init__(self):
+        if not 0.0 <= self.self_eval_p < 1.0:
+            raise ValueError(f"agent {self.name!r}: self_eval_p must be in [0, 1), "
+                             f"got {self.self_eval_p}")
+        if self.goal_layout not in ("modular", "flat"):
+            raise ValueError(f"agent {self.name!r}: goal_layout must be 'modular' or 'flat', "
+                             f"got {self.goal_layout!r}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready, with the selector's kind spelled out (part of a trial's identity)."""
+        out = dataclasses.asdict(self)
+        out["selector"] = {"kind": type(self.selector).__name__, **out["selector"]}
+        return out
+
+
+_AGENTS: dict[str, Agent] = {}
+
+
+def register(agent: Agent, *, overwrite: bool = False) -> Agent:
+    if agent.name in _AGENTS and not overwrite and _AGENTS[agent.name] != agent:
+        raise ValueError(f"agent {agent.name!r} is already registered")
+    _AGENTS[agent.name] = agent
+    return agent
+
+
+def get(name: str) -> Agent:
+    try:
+        return _AGENTS[name]
+    except KeyError:
+        raise ValueError(f"unknown agent {name!r}; registered agents: "
+                         f"{', '.join(_AGENTS)}") from None
+
+
+def list_agents() -> list[str]:
+    return list(_AGENTS)
+
+
+MUVFA_RANDOM = register(Agent(
+    "muvfa-random",
+    "M-UVFA with modules drawn uniformly (the paper's 'random module selection' baseline)",
+    selector=sel.Uniform()))
