@@ -7,10 +7,15 @@ from typing import Callable
 
 from .config import TaskConfig, achievable_task, paper_task
 from .fetch_arm import ModularFetchArm
+from .standin import PointPushStandin, StandinConfig
+
+# Not a benchmark task: a pure-JAX point mass with Reach/Push/Distract and the same interface,
+# for smoke protocols and CI, where an MJX compile per agent would dominate.
+STANDIN_ID = "PointPush-Standin-v1"
 
 
-def _build_registry() -> dict[str, Callable[[], TaskConfig]]:
-    tasks: dict[str, Callable[[], TaskConfig]] = {
+def _build_registry() -> dict[str, Callable[[], TaskConfig | StandinConfig]]:
+    tasks: dict[str, Callable[[], TaskConfig | StandinConfig]] = {
         # The appendix's task: Reach, Push, Pick&Place, Stack with 2 cubes.
         "ModularFetch-4M-v1": lambda: paper_task(0),
     }
@@ -20,6 +25,7 @@ def _build_registry() -> dict[str, Callable[[], TaskConfig]]:
     # Series (b): 1..13 achievable modules from 1..3 cubes (see modules.achievable_series).
     for n in range(1, 14):
         tasks[f"ModularFetch-{n}A-v1"] = lambda n=n: achievable_task(n)
+    tasks[STANDIN_ID] = StandinConfig
     return tasks
 
 
@@ -27,10 +33,10 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    return list(TASKS)  # registration order: 4M, 4M1D..4M12D, 1A..13A
+    return list(TASKS)  # registration order: 4M, 4M1D..4M12D, 1A..13A, the stand-in
 
 
-def task_config(task_id: str) -> TaskConfig:
+def task_config(task_id: str) -> TaskConfig | StandinConfig:
     try:
         return TASKS[task_id]()
     except KeyError:
@@ -38,7 +44,9 @@ def task_config(task_id: str) -> TaskConfig:
                        f"{', '.join(list_tasks())}") from None
 
 
-def make(task_id: str | TaskConfig) -> ModularFetchArm:
-    """An env from a registered id, or from an explicit TaskConfig."""
-    config = task_id if isinstance(task_id, TaskConfig) else task_config(task_id)
+def make(task_id: str | TaskConfig | StandinConfig) -> ModularFetchArm | PointPushStandin:
+    """An env from a registered id, or from an explicit TaskConfig / StandinConfig."""
+    config = task_id if isinstance(task_id, (TaskConfig, StandinConfig)) else task_config(task_id)
+    if isinstance(config, StandinConfig):
+        return PointPushStandin(config)
     return ModularFetchArm(config)

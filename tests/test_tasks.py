@@ -39,7 +39,17 @@ def test_impossible_configs_raise_value_error(kwargs, message):
         tasks.TaskConfig(**kwargs)
 
 
-@pytest.mark.parametrize("task_id", tasks.list_tasks())
+FETCH_TASKS = [t for t in tasks.list_tasks() if t != tasks.registry.STANDIN_ID]
+
+
+def test_standin_is_registered_with_the_same_interface():
+    env = tasks.make(tasks.registry.STANDIN_ID)
+    state = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    assert state.obs.shape == (env.observation_size,)
+    assert state.info["goals"].shape == (env.num_modules, 3)
+
+
+@pytest.mark.parametrize("task_id", FETCH_TASKS)
 def test_every_task_traces_to_documented_shapes(task_id):
     """Abstract evaluation (no compile) of reset and step for every registered task."""
     env = tasks.make(task_id)

@@ -1,0 +1,152 @@
+"""A cheap pure-JAX stand-in for the Modular Goal Fetch Arm, with the same interface.
+
+Learner tests compile and run against this in seconds instead of the MJX env's 30+ s compiles.
+The scene is a point "gripper" that moves by MAX_DISPLACEMENT * action[:3] per step inside a box,
+one cube on the table that follows the point's xy motion while the point is within PUSH_RADIUS
+of it (a sticky push: the cube stays on the table, so lifting the point lets go), and one
+out-of-reach distractor that random-walks. Modules, goal spaces and rewards come from
+`curious_bench.tasks.modules`, so reward semantics match the real env; the entity table has the
+same layout (row 0 gripper, then cubes, then distractors).
+
+Interface (as `ModularFetchArm`): `reset(rng, module)`, `step(state, action)`,
+`compute_reward(module, achieved, goal, gripper)`, `num_modules`, `observation_size`,
+`action_size`, `modules` (ModuleArrays), `config.episode_length`, and `state.info` with
+`module`, `goals`, `outcomes`, `outcomes0`, `moved`, `gripper`, `distractors`, `steps`,
+`truncation`, `rng`. `done` is always 0 (time-limit truncation only).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from curious_bench.tasks import distractors, scene
+from curious_bench.tasks import modules as mod
+
+MAX_DISPLACEMENT = 0.05  # as the real env: one step moves at most 5 cm per axis
+PUSH_RADIUS = 0.03  # the cube follows the point's xy motion while the point is this close
+CUBE_START_MIN, CUBE_START_MAX = 0.1, 0.15  # cube start distance (xy) from the gripper start
+BOX_LOW = np.array([-scene.GRIPPER_XY_RANGE, -scene.GRIPPER_XY_RANGE, scene.CUBE_REST_Z])
+BOX_HIGH = np.array([scene.GRIPPER_XY_RANGE, scene.GRIPPER_XY_RANGE, scene.GRIPPER_Z_MAX])
+
+DEFAULT_MODULES = (mod.Module(mod.Kind.REACH), mod.Module(mod.Kind.PUSH, 0),
+                   mod.Module(mod.Kind.DISTRACT, 0))
+
+
+@dataclasses.dataclass(frozen=True)
+class StandinConfig:
+    modules: tuple[mod.Module, ...] = DEFAULT_MODULES
+    episode_length: int = 50
+    distractor_sigma: float = 0.005
+
+    def __post_init__(self):
+        mod.validate_modules(self.modules, n_cubes=1, n_distractors=1)
+
+    @property
+    def observation_size(self) -> int:
+        return 15  # gripper pos, gripper velocity, cube pos, cube - gripper, distractor pos
+
+
+@struct.dataclass
+class StandinState:
+    """Same field names as brax's `State`; `pipeline_state` is the entity table (3, 3)."""
+
+    pipeline_state: jax.Array
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    metrics: dict
+    info: dict
+
+
+class PointPushStandin:
+    """Reach / Push(cube 0) / Distract(0) on a point mass; every op is a few vector ops."""
+
+    def __init__(self, config: StandinConfig = StandinConfig()):
+        self.config = config
+        self.modules = mod.module_arrays(config.modules, n_cubes=1)
+
+    @property
+    def num_modules(self) -> int:
+        return self.modules.num_modules
+
+    @property
+    def action_size(self) -> int:
+        return 4
+
+    @property
+    def observation_size(self) -> int:
+        return self.config.observation_size
+
+    def reset(self, rng: jax.Array, module: jax.Array | None = None) -> StandinState:
+        cube_rng, dis_rng, goal_rng, mod_rng, walk_rng = jax.random.split(rng, 5)
+        if module is None:
+            module = jax.random.randint(mod_rng, (), 0, self.num_modules)
+        gripper = jnp.asarray(scene.GRIPPER_START)
+        entities = jnp.stack([gripper, self._sample_cube(cube_rng, gripper),
+                              distractors.init(dis_rng, 1)[0]])
+        outs = mod.outcomes(self.modules, entities)
+        goals = mod.track_goals(self.modules, mod.sample_goals(goal_rng, self.modules), entities)
+        info = dict(module=jnp.asarray(module, jnp.int32), goals=goals, outcomes=outs,
+                    outcomes0=outs, moved=jnp.zeros(self.num_modules, bool),
+                    gripper=entities[0], distractors=entities[2:], steps=jnp.zeros((), jnp.int32),
+                    truncation=jnp.zeros(()), rng=walk_rng)
+        return self._state(entities, jnp.zeros(3), info)
+
+    def step(self, state: StandinState, action: jax.Array) -> StandinState:
+        action = jnp.clip(action, -1.0, 1.0)
+        old = state.pipeline_state
+        gripper = jnp.clip(old[0] + MAX_DISPLACEMENT * action[:3], BOX_LOW, BOX_HIGH)
+        cube = self._drag_cube(old[1], old[0], gripper - old[0])
+        info = dict(state.info)
+        info["rng"], walk_rng = jax.random.split(info["rng"])
+        dis = distractors.walk(walk_rng, info["distractors"], self.config.distractor_sigma)
+        entities = jnp.concatenate([jnp.stack([gripper, cube]), dis])
+        outs = mod.outcomes(self.modules, entities)
+        steps = info["steps"] + 1
+        info.update(
+            goals=mod.track_goals(self.modules, info["goals"], entities), outcomes=outs,
+            moved=info["moved"] | mod.moved(info["outcomes0"], outs), gripper=gripper,
+            distractors=dis, steps=steps,
+            truncation=(steps >= self.config.episode_length).astype(jnp.float32))
+        return self._state(entities, gripper - old[0], info)
+
+    def active_goal(self, state: StandinState) -> jax.Array:
+        return state.info["goals"][state.info["module"]]
+
+    def compute_reward(self, module, achieved, goal, gripper):
+        """Batched sparse reward and success (see `modules.compute_reward`)."""
+        return mod.compute_reward(self.modules, module, achieved, goal, gripper)
+
+    # ---- internals -----------------------------------------------------------------------------
+
+    def _state(self, entities, velocity, info) -> StandinState:
+        m = info["module"]
+        reward, success = self.compute_reward(m, info["outcomes"][m], info["goals"][m],
+                                              info["gripper"])
+        gripper, cube = entities[0], entities[1]
+        obs = jnp.concatenate([gripper, velocity, cube, cube - gripper, entities[2:].reshape(-1)])
+        return StandinState(entities, obs, reward, jnp.zeros(()),
+                            {"success": success.astype(jnp.float32)}, info)
+
+    @staticmethod
+    def _drag_cube(cube, gripper, displacement):
+        """The cube follows the point's xy motion (staying on the table) when the point touched it
+        at the start of the step; the step that arrives does not move it, and lifting lets go."""
+        touching = jnp.linalg.norm(gripper - cube) < PUSH_RADIUS
+        moved = cube.at[:2].add(displacement[:2])
+        moved = moved.at[:2].set(jnp.clip(moved[:2], BOX_LOW[:2], BOX_HIGH[:2]))
+        return jnp.where(touching, moved, cube)
+
+    @staticmethod
+    def _sample_cube(rng, gripper):
+        """xy at 10-15 cm from the gripper start, like the real env's rejection rule."""
+        angle_rng, radius_rng = jax.random.split(rng)
+        angle = jax.random.uniform(angle_rng, (), maxval=2 * jnp.pi)
+        radius = jax.random.uniform(radius_rng, (), minval=CUBE_START_MIN, maxval=CUBE_START_MAX)
+        xy = gripper[:2] + radius * jnp.array([jnp.cos(angle), jnp.sin(angle)])
+        return jnp.concatenate([xy, jnp.array([scene.CUBE_REST_Z])])
