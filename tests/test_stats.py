@@ -1,0 +1,102 @@
+"""Known-answer tests of the leaderboard statistics against hand computations."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from curious_bench import stats
+
+
+def test_bernoulli_ci_matches_spec_formula():
+    # SPEC §3: 1.96 sqrt(p(1-p)/n); p = 0.5, n = 100 -> 1.96 * 0.05.
+    assert stats.bernoulli_ci(0.5, 100) == pytest.approx(1.959964 * 0.05, rel=1e-6)
+    assert stats.bernoulli_ci(0.0, 95) == 0.0
+    assert stats.bernoulli_ci(0.5, 95) == pytest.approx(0.1005, abs=1e-4)  # "<= 0.1 at n = 95"
+    with pytest.raises(ValueError, match="n >= 1"):
+        stats.bernoulli_ci(0.5, 0)
+
+
+def test_seed_ci_is_normal_approximation_of_the_mean():
+    x = np.array([0.2, 0.4, 0.9])
+    mean, half = stats.seed_ci(x)
+    sd = math.sqrt(((0.2 - 0.5) ** 2 + (0.4 - 0.5) ** 2 + (0.9 - 0.5) ** 2) / 2)
+    assert mean == pytest.approx(0.5)
+    assert half == pytest.approx(1.959964 * sd / math.sqrt(3), rel=1e-6)
+    assert stats.seed_ci([0.3])[1] == 0.0
+
+
+def _exact_mwu_greater(x, y):
+    """Hand-rolled exact one-tailed p: share of relabellings with U >= the observed U."""
+    pooled = list(x) + list(y)
+
+    def u(a, b):
+        return sum((ai > bj) + 0.5 * (ai == bj) for ai in a for bj in b)
+
+    observed = u(x, y)
+    count = total = 0
+    for idx in itertools.combinations(range(len(pooled)), len(x)):
+        a = [pooled[i] for i in idx]
+        b = [pooled[i] for i in range(len(pooled)) if i not in idx]
+        total += 1
+        count += u(a, b) >= observed
+    return observed, count / total
+
+
+def test_mann_whitney_one_tailed_known_answers():
+    # x entirely above y: U = 9 and p = 1 / C(6, 3) = 0.05.
+    res = stats.mann_whitney([4, 5, 6], [1, 2, 3])
+    assert res.statistic == 9 and res.pvalue == pytest.approx(0.05)
+    # The other tail: U = 0, p = 1.
+    assert stats.mann_whitney([1, 2, 3], [4, 5, 6]).pvalue == pytest.approx(1.0)
+    x, y = [0.3, 0.9, 0.5, 0.8], [0.1, 0.6, 0.2, 0.4, 0.35]
+    u, p = _exact_mwu_greater(x, y)
+    res = stats.mann_whitney(x, y)
+    assert res.statistic == u and res.pvalue == pytest.approx(p)
+
+
+def test_significance_marks_need_alpha_001():
+    # 5 vs 5 fully separated: exact p = 1 / C(10, 5) = 1/252 < 0.01.
+    hi, lo = [0.9, 0.8, 0.95, 0.85, 0.99], [0.1, 0.2, 0.15, 0.05, 0.3]
+    assert stats.significance(hi, lo) == "▲"
+    assert stats.significance(lo, hi) == "▼"
+    # 3 vs 3 fully separated: p = 0.05, not significant at 0.01.
+    assert stats.significance([4, 5, 6], [1, 2, 3]) == ""
+    assert stats.significance([1, 1], [1, 1]) == ""
+
+
+def test_welch_matches_hand_computation():
+    x, y = np.array([1.0, 2, 3, 4]), np.array([2.0, 4, 6, 8, 10])
+    vx, vy = x.var(ddof=1) / 4, y.var(ddof=1) / 5
+    t = (x.mean() - y.mean()) / math.sqrt(vx + vy)
+    df = (vx + vy) ** 2 / (vx ** 2 / 3 + vy ** 2 / 4)
+    from scipy import stats as sps
+
+    res = stats.welch(x, y)
+    assert res.statistic == pytest.approx(t)
+    assert res.pvalue == pytest.approx(2 * sps.t.sf(abs(t), df))
+    with pytest.raises(ValueError, match="at least 2"):
+        stats.welch([1.0], [2.0, 3.0])
+
+
+def test_iqm_and_bootstrap_ci():
+    assert stats.iqm(np.arange(1, 9)) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
+    assert stats.iqm([0, 0, 1, 1, 1, 1, 10, 100]) == pytest.approx(1.0)  # outliers trimmed
+    x = np.random.default_rng(0).normal(0.5, 0.1, 40)
+    low, high = stats.iqm_ci(x)
+    assert low < stats.iqm(x) < high and high - low < 0.2
+    assert stats.iqm_ci([0.7, 0.7, 0.7]) == pytest.approx((0.7, 0.7))
+
+
+def test_auc_is_normalised_trapezoid():
+    assert stats.auc([0.0, 1.0]) == pytest.approx(0.5)
+    assert stats.auc([0.0, 0.5, 1.0, 1.0]) == pytest.approx((0.25 + 0.75 + 1.0) / 3)
+    assert stats.auc([0.4, 0.4, 0.4]) == pytest.approx(0.4)
+    assert stats.auc([0.3]) == pytest.approx(0.3)
+    np.testing.assert_allclose(stats.auc(np.array([[0.0, 1.0], [1.0, 1.0]])), [0.5, 1.0])
+
+
+def test_empty_sample_is_an_error():
+    with pytest.raises(ValueError, match="no finite values"):
+        stats.iqm([np.nan])
