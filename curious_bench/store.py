@@ -1,0 +1,232 @@
+"""The results store: one SQLite file (standard library), one writer (the driver process).
+
+Our files carry `PRAGMA application_id = APPLICATION_ID` and `PRAGMA user_version =
+SCHEMA_VERSION`. Opening anything else (a foreign SQLite database, a non-SQLite file, a newer
+schema) raises `StoreError` before a single byte is written. Every write is one transaction, and
+rows are keyed (trial id; trial id + epoch), so a rerun replaces rather than duplicates.
+
+Tables
+  trials  one row per trial (task x agent x seed): ids, protocol, config JSON, library versions,
+          device, status ('running' | 'finished'), wall/compile time, env steps, peak memory
+  epochs  one row per trial and epoch: success per module, achievable mean, competence, LP,
+          selection probabilities, env steps, wall time, other scalar metrics (JSON)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import sqlite3
+from typing import Any, Iterable
+
+import numpy as np
+
+APPLICATION_ID = 0x43424E43  # "CBNC": curious_bench
+SCHEMA_VERSION = 1
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+
+_SCHEMA = """
+CREATE TABLE trials (
+  trial_id TEXT PRIMARY KEY, cell_id TEXT NOT NULL, protocol TEXT NOT NULL,
+  protocol_version INTEGER NOT NULL, task TEXT NOT NULL, agent TEXT NOT NULL,
+  seed INTEGER NOT NULL, status TEXT NOT NULL CHECK (status IN ('running', 'finished')),
+  config_json TEXT NOT NULL, versions_json TEXT, device TEXT, module_names_json TEXT,
+  achievable_json TEXT, n_epochs INTEGER, wall_time REAL, compile_time REAL, env_steps INTEGER,
+  peak_memory INTEGER, updated_at TEXT NOT NULL DEFAULT (datetime('now'))
+);
+CREATE TABLE epochs (
+  trial_id TEXT NOT NULL REFERENCES trials(trial_id), epoch INTEGER NOT NULL,
+  env_steps INTEGER, wall_time REAL, success_mean REAL, success_json TEXT,
+  competence_json TEXT, lp_json TEXT, probs_json TEXT, metrics_json TEXT,
+  PRIMARY KEY (trial_id, epoch)
+);
+CREATE INDEX trials_by_cell ON trials(protocol, task, agent);
+"""
+
+TRIAL_FIELDS = ("trial_id", "cell_id", "protocol", "protocol_version", "task", "agent", "seed",
+                "status", "config_json", "versions_json", "device", "module_names_json",
+                "achievable_json", "n_epochs", "wall_time", "compile_time", "env_steps",
+                "peak_memory")
+EPOCH_FIELDS = ("trial_id", "epoch", "env_steps", "wall_time", "success_mean", "success_json",
+                "competence_json", "lp_json", "probs_json", "metrics_json")
+
+
+class StoreError(ValueError):
+    """The file is not a curious_bench results store (or cannot be used as one)."""
+
+
+def _check_existing(path: pathlib.Path) -> None:
+    """Refuse anything that is not ours without writing to it."""
+    with open(path, "rb") as f:
+        head = f.read(len(_SQLITE_MAGIC))
+    if head != _SQLITE_MAGIC:
+        raise StoreError(f"{path} is not a curious_bench results store (not an SQLite file)")
+    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    try:
+        app_id = con.execute("PRAGMA application_id").fetchone()[0]
+        version = con.execute("PRAGMA user_version").fetchone()[0]
+    except sqlite3.DatabaseError as e:
+        raise StoreError(f"{path} is not a readable SQLite file ({e})") from None
+    finally:
+        con.close()
+    if app_id != APPLICATION_ID:
+        raise StoreError(f"{path} is an SQLite file but not a curious_bench results store "
+                         f"(application_id {app_id}, expected {APPLICATION_ID})")
+    if version != SCHEMA_VERSION:
+        raise StoreError(f"{path} has store schema version {version}; this curious_bench reads "
+                         f"version {SCHEMA_VERSION}")
+
+
+@dataclasses.dataclass
+class Trial:
+    """One trial's metadata and its per-epoch records as arrays (leading axis: epochs)."""
+
+    meta: dict[str, Any]
+    epochs: dict[str, np.ndarray]
+
+    @property
+    def achievable(self) -> np.ndarray:
+        return np.asarray(json.loads(self.meta["achievable_json"] or "[]"), bool)
+
+    @property
+    def module_names(self) -> list[str]:
+        return json.loads(self.meta["module_names_json"] or "[]")
+
+
+class Store:
+    """Open (or create) a results store. Use as a context manager or call `close()`."""
+
+    def __init__(self, path: str | pathlib.Path, *, create: bool = True):
+        self.path = pathlib.Path(path)
+        exists = self.path.exists() and self.path.stat().st_size > 0
+        if exists:
+            _check_existing(self.path)
+        elif not create:
+            raise StoreError(f"no results store at {self.path}")
+        elif not self.path.parent.exists():
+            raise StoreError(f"cannot create a store in {self.path.parent}: no such directory")
+        try:
+            self.con = sqlite3.connect(self.path, isolation_level=None)  # explicit transactions
+        except sqlite3.OperationalError as e:
+            raise StoreError(f"cannot open {self.path}: {e}") from None
+        self.con.row_factory = sqlite3.Row
+        self.con.execute("PRAGMA foreign_keys = ON")
+        if not exists:
+            self._create()
+
+    def _create(self) -> None:
+        try:  # one script, one transaction: a half-made store is never left behind
+            self.con.executescript(f"BEGIN; PRAGMA application_id = {APPLICATION_ID}; "
+                                   f"PRAGMA user_version = {SCHEMA_VERSION}; {_SCHEMA} COMMIT;")
+        except sqlite3.OperationalError as e:
+            raise StoreError(f"cannot write a store at {self.path}: {e}") from None
+
+    def transaction(self):
+        return _Transaction(self.con)
+
+    def close(self) -> None:
+        self.con.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- writes (the driver only) ------------------------------------------------------------
+    def mark_running(self, rows: Iterable[dict]) -> None:
+        """Record trials as started; a finished trial is never demoted."""
+        with self.transaction():
+            for row in rows:
+                row = {**row, "status": "running"}
+                self.con.execute(
+                    f"INSERT INTO trials ({', '.join(TRIAL_FIELDS)}) VALUES "
+                    f"({', '.join('?' * len(TRIAL_FIELDS))}) ON CONFLICT(trial_id) DO NOTHING",
+                    [row.get(k) for k in TRIAL_FIELDS])
+
+    def write_finished(self, trial_rows: Iterable[dict], epoch_rows: Iterable[dict]) -> None:
+        """Trials and all their epochs in one transaction: all land, or none."""
+        trial_rows, epoch_rows = list(trial_rows), list(epoch_rows)
+        with self.transaction():
+            for row in trial_rows:
+                row = {**row, "status": "finished"}
+                self.con.execute(
+                    f"INSERT OR REPLACE INTO trials ({', '.join(TRIAL_FIELDS)}) VALUES "
+                    f"({', '.join('?' * len(TRIAL_FIELDS))})", [row.get(k) for k in TRIAL_FIELDS])
+            self.con.executemany(
+                f"INSERT OR REPLACE INTO epochs ({', '.join(EPOCH_FIELDS)}) VALUES "
+                f"({', '.join('?' * len(EPOCH_FIELDS))})",
+                [[row.get(k) for k in EPOCH_FIELDS] for row in epoch_rows])
+
+    # -- reads -------------------------------------------------------------------------------
+    def finished(self, trial_ids: Iterable[str]) -> set[str]:
+        ids = list(trial_ids)
+        if not ids:
+            return set()
+        rows = self.con.execute(
+            f"SELECT trial_id FROM trials WHERE status = 'finished' AND trial_id IN "
+            f"({', '.join('?' * len(ids))})", ids).fetchall()
+        return {r[0] for r in rows}
+
+    def count(self, table: str) -> int:
+        if table not in ("trials", "epochs"):
+            raise ValueError(f"unknown table {table!r}")
+        return self.con.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
+
+    def trial_meta(self, protocol: str | None = None, status: str = "finished") -> list[dict]:
+        query, args = "SELECT * FROM trials WHERE status = ?", [status]
+        if protocol is not None:
+            query, args = query + " AND protocol = ?", args + [protocol]
+        rows = self.con.execute(query + " ORDER BY task, agent, seed", args).fetchall()
+        return [dict(r) for r in rows]
+
+    def trials(self, protocol: str | None = None) -> list[Trial]:
+        """Finished trials with their epoch records (arrays), ordered by task, agent, seed."""
+        return [Trial(meta, self._epochs(meta["trial_id"])) for meta in self.trial_meta(protocol)]
+
+    def _epochs(self, trial_id: str) -> dict[str, np.ndarray]:
+        rows = self.con.execute("SELECT * FROM epochs WHERE trial_id = ? ORDER BY epoch",
+                                [trial_id]).fetchall()
+        out: dict[str, np.ndarray] = {}
+        for field in ("epoch", "env_steps", "wall_time", "success_mean"):
+            out[field] = np.asarray([r[field] for r in rows], float)
+        for field, key in (("success_json", "success"), ("competence_json", "competence"),
+                           ("lp_json", "lp"), ("probs_json", "probs")):
+            values = [json.loads(r[field]) if r[field] else None for r in rows]
+            if values and all(v is not None for v in values):
+                out[key] = np.asarray(values, float)  # JSON null -> NaN
+        return out
+
+
+class _Transaction:
+    """BEGIN IMMEDIATE ... COMMIT, rolled back on any exception."""
+
+    def __init__(self, con: sqlite3.Connection):
+        self.con = con
+
+    def __enter__(self):
+        if not self.con.in_transaction:
+            self.con.execute("BEGIN IMMEDIATE")
+            self.owner = True
+        else:
+            self.owner = False
+        return self.con
+
+    def __exit__(self, exc_type, *exc):
+        if not self.owner:
+            return False
+        if exc_type is None:
+            self.con.execute("COMMIT")
+        elif self.con.in_transaction:
+            self.con.execute("ROLLBACK")
+        return False
+
+
+def to_json(x: Any) -> str | None:
+    """Arrays as JSON with NaN as null (valid JSON, read back as NaN)."""
+    if x is None:
+        return None
+    arr = np.asarray(x, float)
+    return json.dumps([None if not np.isfinite(v) else float(v) for v in arr.ravel()]
+                      if arr.ndim else (None if not np.isfinite(arr) else float(arr)))

@@ -1,0 +1,104 @@
+"""The results store: our marks, refusing foreign files untouched, atomic idempotent writes."""
+
+import hashlib
+import json
+import sqlite3
+
+import numpy as np
+import pytest
+
+from curious_bench import store as st
+
+
+def _rows(trial="t1", epochs=3, status_seed=0):
+    trial_row = dict(trial_id=trial, cell_id="c1", protocol="smoke", protocol_version=1,
+                     task="PointPush-Standin-v1", agent="muvfa-random", seed=status_seed,
+                     config_json=json.dumps({"seed": status_seed}), n_epochs=epochs,
+                     module_names_json='["reach", "push0", "distract0"]',
+                     achievable_json="[true, true, false]", env_steps=100 * epochs)
+    epoch_rows = [dict(trial_id=trial, epoch=e + 1, env_steps=100 * (e + 1), wall_time=e + 0.5,
+                       success_mean=0.1 * e, success_json=st.to_json([0.1 * e, 0.2, np.nan]),
+                       probs_json=st.to_json([1 / 3] * 3), metrics_json="{}")
+                  for e in range(epochs)]
+    return trial_row, epoch_rows
+
+
+def _sha(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_new_store_is_marked_and_round_trips(tmp_path):
+    path = tmp_path / "results.sqlite"
+    trial, epochs = _rows()
+    with st.Store(path) as s:
+        s.mark_running([trial])
+        assert s.finished(["t1"]) == set()
+        s.write_finished([trial], epochs)
+        assert s.finished(["t1", "t2"]) == {"t1"}
+    con = sqlite3.connect(path)
+    assert con.execute("PRAGMA application_id").fetchone()[0] == st.APPLICATION_ID
+    assert con.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION
+    con.close()
+    with st.Store(path, create=False) as s:
+        (t,) = s.trials("smoke")
+        assert t.meta["status"] == "finished" and t.module_names[2] == "distract0"
+        np.testing.assert_array_equal(t.achievable, [True, True, False])
+        np.testing.assert_allclose(t.epochs["success"][:, 0], [0.0, 0.1, 0.2])
+        assert np.isnan(t.epochs["success"][:, 2]).all()  # NaN survives as JSON null
+        np.testing.assert_allclose(t.epochs["env_steps"], [100, 200, 300])
+        assert "competence" not in t.epochs  # never recorded -> absent, not zeros
+
+
+def test_rewrite_never_duplicates_and_running_never_demotes(tmp_path):
+    trial, epochs = _rows()
+    with st.Store(tmp_path / "r.sqlite") as s:
+        s.write_finished([trial], epochs)
+        s.write_finished([trial], epochs)
+        s.mark_running([trial])
+        assert s.count("trials") == 1 and s.count("epochs") == 3
+        assert s.finished(["t1"]) == {"t1"}
+
+
+def test_failed_write_leaves_nothing(tmp_path):
+    trial, epochs = _rows()
+    epochs[-1]["trial_id"] = None  # violates NOT NULL mid-transaction
+    with st.Store(tmp_path / "r.sqlite") as s:
+        with pytest.raises(sqlite3.IntegrityError):
+            s.write_finished([trial], epochs)
+        assert s.count("trials") == 0 and s.count("epochs") == 0
+
+
+def test_foreign_sqlite_file_is_refused_unmodified(tmp_path):
+    path = tmp_path / "other.sqlite"
+    con = sqlite3.connect(path)
+    con.execute("CREATE TABLE x (a)")
+    con.commit()
+    con.close()
+    before = _sha(path)
+    with pytest.raises(st.StoreError, match="not a curious_bench results store"):
+        st.Store(path)
+    assert _sha(path) == before
+
+
+def test_non_sqlite_file_is_refused_unmodified(tmp_path):
+    path = tmp_path / "notes.txt"
+    path.write_text("my precious notes\n")
+    with pytest.raises(st.StoreError, match="not an SQLite file"):
+        st.Store(path)
+    assert path.read_text() == "my precious notes\n"
+
+
+def test_newer_schema_is_refused(tmp_path):
+    path = tmp_path / "r.sqlite"
+    st.Store(path).close()
+    con = sqlite3.connect(path)
+    con.execute(f"PRAGMA user_version = {st.SCHEMA_VERSION + 1}")
+    con.commit()
+    con.close()
+    with pytest.raises(st.StoreError, match="schema version"):
+        st.Store(path)
+
+
+def test_missing_directory_is_a_clear_error(tmp_path):
+    with pytest.raises(st.StoreError, match="no such directory"):
+        st.Store(tmp_path / "nope" / "r.sqlite")
