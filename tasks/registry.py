@@ -7,11 +7,19 @@ from typing import Callable
 
 from .config import TaskConfig, achievable_task, paper_task
 from .fetch_arm import ModularFetchArm
+from .modules import Kind, Module
 from .standin import PointPushStandin, StandinConfig
 
 # Not a benchmark task: a pure-JAX point mass with Reach/Push/Distract and the same interface,
 # for smoke protocols and CI, where an MJX compile per agent would dominate.
 STANDIN_ID = "PointPush-Standin-v1"
+# Stand-in variants with fewer modules, for the smoke scaling study (curious_bench/scaling.py):
+# 1 module (reach), 2 (reach, push0); STANDIN_ID itself has 3 (reach, push0, distract0).
+STANDIN_SERIES = {
+    "PointPush-Standin-1A-v1": (Module(Kind.REACH),),
+    "PointPush-Standin-2A-v1": (Module(Kind.REACH), Module(Kind.PUSH, 0)),
+}
+STANDIN_IDS = (STANDIN_ID, *STANDIN_SERIES)
 
 
 def _build_registry() -> dict[str, Callable[[], TaskConfig | StandinConfig]]:
@@ -26,6 +34,8 @@ def _build_registry() -> dict[str, Callable[[], TaskConfig | StandinConfig]]:
     for n in range(1, 14):
         tasks[f"ModularFetch-{n}A-v1"] = lambda n=n: achievable_task(n)
     tasks[STANDIN_ID] = StandinConfig
+    for task_id, modules in STANDIN_SERIES.items():
+        tasks[task_id] = lambda modules=modules: StandinConfig(modules=modules)
     return tasks
 
 
@@ -33,7 +43,7 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    return list(TASKS)  # registration order: 4M, 4M1D..4M12D, 1A..13A, the stand-in
+    return list(TASKS)  # registration order: 4M, 4M1D..4M12D, 1A..13A, the stand-ins
 
 
 def task_config(task_id: str) -> TaskConfig | StandinConfig:

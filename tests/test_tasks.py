@@ -39,7 +39,7 @@ def test_impossible_configs_raise_value_error(kwargs, message):
         tasks.TaskConfig(**kwargs)
 
 
-FETCH_TASKS = [t for t in tasks.list_tasks() if t != tasks.registry.STANDIN_ID]
+FETCH_TASKS = [t for t in tasks.list_tasks() if t not in tasks.registry.STANDIN_IDS]
 
 
 def test_standin_is_registered_with_the_same_interface():
