@@ -67,3 +67,13 @@ MUVFA_RANDOM = register(Agent(
     "muvfa-random",
     "M-UVFA with modules drawn uniformly (the paper's 'random module selection' baseline)",
     selector=sel.Uniform()))
+
+HER_FLAT = register(Agent(
+    "her-flat",
+    "Flat HER: one goal made of all modules' goals concatenated, no module descriptor; "
+    "success only when every module's constraint holds (plain DDPG + HER)",
+    selector=sel.Uniform(), goal_layout="flat"))
+"""The paper's flat baseline (SPEC section 2): the `flat` goal layout (`goal_layouts`) replaces
+the M-UVFA input, HER relabelling and reward; no self-evaluation and no interest replay. Modules
+are still drawn uniformly per rollout, but only to say which module the external evaluation
+scores (the policy always sees every module's goal)."""

@@ -1,4 +1,5 @@
-"""DDPG on M-UVFA inputs as pure functions, with the Baselines HER hyperparameters (SPEC §2).
+"""DDPG as pure functions, with the Baselines HER hyperparameters (SPEC §2); inputs follow the
+learner's goal layout (M-UVFA or flat HER, `goal_layouts`).
 
 Fetch episodes only truncate, so the critic always bootstraps (no terminal mask); its target is
 clipped to [-1/(1-γ), 0], the range of returns of a -1/0 reward.
@@ -14,6 +15,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from . import goal_layouts
 from . import networks as nets
 from .replay import Transitions
 
@@ -46,6 +48,10 @@ class Learner:
     actor_opt: optax.OptState
     critic_opt: optax.OptState
     norm: nets.InputNorm
+    # How goals enter the networks (modular M-UVFA or flat HER): static, so it is part of the
+    # program, not of the arrays a checkpoint stores.
+    layout: goal_layouts.GoalLayout = struct.field(pytree_node=False,
+                                                   default=goal_layouts.MODULAR)
 
 
 def _networks(config: DDPGConfig, action_size: int):
@@ -58,15 +64,15 @@ def _optimisers(config: DDPGConfig):
 
 
 def init(key: jax.Array, obs_size: int, num_modules: int, action_size: int,
-         config: DDPGConfig) -> Learner:
+         config: DDPGConfig, layout: goal_layouts.GoalLayout = goal_layouts.MODULAR) -> Learner:
     actor_net, critic_net = _networks(config, action_size)
     actor_opt, critic_opt = _optimisers(config)
-    x = jnp.zeros((1, obs_size + 4 * num_modules))
+    x = jnp.zeros((1, layout.input_size(obs_size, num_modules)))
     actor_key, critic_key = jax.random.split(key)
     actor = actor_net.init(actor_key, x)
     critic = critic_net.init(critic_key, x, jnp.zeros((1, action_size)))
     return Learner(actor, critic, actor, critic, actor_opt.init(actor), critic_opt.init(critic),
-                   nets.input_norm_init(obs_size, num_modules))
+                   nets.input_norm_init(obs_size, num_modules), layout)
 
 
 def action_size(learner: Learner, config: DDPGConfig) -> int:
@@ -77,7 +83,7 @@ def action_size(learner: Learner, config: DDPGConfig) -> int:
 def policy(learner: Learner, config: DDPGConfig, obs, module, goal) -> jax.Array:
     """Noise-free actions of the main actor (evaluation mode)."""
     actor_net, _ = _networks(config, action_size(learner, config))
-    return actor_net.apply(learner.actor, nets.features(learner.norm, obs, module, goal))
+    return actor_net.apply(learner.actor, learner.layout.features(learner.norm, obs, module, goal))
 
 
 def explore(key: jax.Array, action: jax.Array, config: DDPGConfig) -> jax.Array:
@@ -95,7 +101,7 @@ def explore(key: jax.Array, action: jax.Array, config: DDPGConfig) -> jax.Array:
 def critic_target(learner: Learner, config: DDPGConfig, batch: Transitions) -> jax.Array:
     """r + γ Q'(s', π'(s')), clipped to [-1/(1-γ), 0]; always bootstraps (truncation only)."""
     actor_net, critic_net = _networks(config, batch.action.shape[-1])
-    x_next = nets.features(learner.norm, batch.next_obs, batch.module, batch.next_goal)
+    x_next = learner.layout.features(learner.norm, batch.next_obs, batch.module, batch.next_goal)
     q_next = critic_net.apply(learner.target_critic, x_next,
                               actor_net.apply(learner.target_actor, x_next))
     target = batch.reward + config.gamma * q_next
@@ -104,7 +110,7 @@ def critic_target(learner: Learner, config: DDPGConfig, batch: Transitions) -> j
 
 def critic_loss(critic_params, learner: Learner, config: DDPGConfig, batch: Transitions):
     _, critic_net = _networks(config, batch.action.shape[-1])
-    x = nets.features(learner.norm, batch.obs, batch.module, batch.goal)
+    x = learner.layout.features(learner.norm, batch.obs, batch.module, batch.goal)
     q = critic_net.apply(critic_params, x, batch.action)
     return jnp.mean((critic_target(learner, config, batch) - q) ** 2), q
 
@@ -112,7 +118,7 @@ def critic_loss(critic_params, learner: Learner, config: DDPGConfig, batch: Tran
 def actor_loss(actor_params, learner: Learner, config: DDPGConfig, batch: Transitions):
     """-Q(s, π(s)) + action_l2 · mean(π(s)²), through the main critic."""
     actor_net, critic_net = _networks(config, batch.action.shape[-1])
-    x = nets.features(learner.norm, batch.obs, batch.module, batch.goal)
+    x = learner.layout.features(learner.norm, batch.obs, batch.module, batch.goal)
     action = actor_net.apply(actor_params, x)
     q = critic_net.apply(learner.critic, x, action)
     return -jnp.mean(q) + config.action_l2 * jnp.mean(action ** 2)

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from . import agents, ddpg, networks, replay
+from . import agents, ddpg, goal_layouts, replay
 from . import selectors as sel
 
 
@@ -62,7 +62,8 @@ def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
 
     def step(state, step_key):
         info = state.info
-        action = ddpg.policy(learner, cfg, state.obs, info["module"], info["goals"][info["module"]])
+        goal = learner.layout.policy_goal(info["goals"], info["module"])  # flat HER: all goals
+        action = ddpg.policy(learner, cfg, state.obs, info["module"], goal)
         if noisy:
             action = ddpg.explore(step_key, action, cfg)
         seen = (state.obs, info["outcomes"], info["gripper"], info["goals"])
@@ -88,9 +89,9 @@ def update_normaliser(learner: ddpg.Learner, env, config: TrainConfig,
     """As Baselines: statistics of HER-relabelled transitions drawn from the new episodes only."""
     n = episodes.module.shape[0]
     fresh = replay.ReplayBuffer(episodes, jnp.zeros((), jnp.int32), jnp.asarray(n, jnp.int32))
-    batch = replay.sample(fresh, key, n * episodes.horizon, env.compute_reward,
-                          relabel_p=replay.future_p(config.her_k))
-    norm = networks.input_norm_update(learner.norm, batch.obs, batch.module, batch.goal)
+    batch = learner.layout.sample(fresh, key, n * episodes.horizon, env.compute_reward,
+                                  relabel_p=replay.future_p(config.her_k))
+    norm = learner.layout.norm_update(learner.norm, batch.obs, batch.module, batch.goal)
     return learner.replace(norm=norm)
 
 
@@ -98,8 +99,8 @@ def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key):
     """n_updates DDPG steps on minibatches from the buffer, then one Polyak target update."""
 
     def one_update(learner, update_key):
-        batch = replay.sample(buffer, update_key, config.batch_size, env.compute_reward,
-                              relabel_p=replay.future_p(config.her_k))
+        batch = learner.layout.sample(buffer, update_key, config.batch_size, env.compute_reward,
+                                      relabel_p=replay.future_p(config.her_k))
         return ddpg.update(learner, agent.ddpg, batch)
 
     learner, metrics = jax.lax.scan(one_update, learner, jax.random.split(key, config.n_updates))
@@ -114,7 +115,8 @@ def eval_modules(env, n_eval: int) -> np.ndarray:
 
 def evaluate(env, learner, config: TrainConfig, agent: agents.Agent, key) -> dict:
     """Noise-free success per module (NaN where not evaluated) and its mean over achievable ones.
-    These episodes are never stored."""
+    These episodes are never stored. An episode for module i succeeds when module i's final-step
+    constraint holds; a flat-HER policy is given all modules' goals (see `goal_layouts`)."""
     modules = jnp.asarray(eval_modules(env, config.n_eval))
     _, success = rollouts(env, learner, agent.ddpg, key, modules, noisy=False)
     one_hot = jax.nn.one_hot(modules, env.num_modules)
@@ -134,7 +136,7 @@ class Trainer:
         env, config, agent = self.env, self.config, self.agent
         learner_key, key = jax.random.split(key)
         learner = ddpg.init(learner_key, env.observation_size, env.num_modules, env.action_size,
-                            agent.ddpg)
+                            agent.ddpg, goal_layouts.get(agent.goal_layout))
         buffer = replay.init(config.buffer_episodes, env.config.episode_length,
                              env.observation_size, env.num_modules, env.action_size)
         return TrainState(learner, buffer, self.selector.init(env.num_modules), key,
