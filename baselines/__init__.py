@@ -3,7 +3,13 @@
   networks   M-UVFA input layout, actor/critic MLPs, running obs/goal normaliser
   replay     episode replay buffer (pytree) with in-jit HER "future" relabelling
   ddpg       DDPG losses, update, Polyak targets, exploration
-  selectors  module selectors as (init, probs, update) pure functions
+  selectors  module selectors as (init, probs, update, diagnostics) pure functions
   train      make_train(env, config, selector) -> train(key): the whole run as one XLA program
   standin    a cheap pure-JAX task with the real env's interface, for fast learner tests
+  agents     frozen agent configs and their registry (curious, muvfa-random, ...)
+  example_competence   a fourth agent added from outside the core (README: "Adding an agent")
 """
+
+# Importing the package registers every shipped agent, so `agents.get(name)` sees them all.
+from . import agents, example_competence  # noqa: E402,F401
+

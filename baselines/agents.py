@@ -4,7 +4,7 @@ An agent is everything that distinguishes CURIOUS from its baselines, and nothin
 module selector, whether it self-evaluates, how a minibatch is split over module buffers, how
 goals are laid out for the networks, and its DDPG hyperparameters. The training program
 (`train.make_train`) reads these fields; adding an agent means registering a new `Agent`
-(see `examples/` and the README), never editing the training loop.
+(see `example_competence.py` and the README), never editing the training loop.
 """
 
 from __future__ import annotations
@@ -63,10 +63,28 @@ def list_agents() -> list[str]:
     return list(_AGENTS)
 
 
-MUVFA_RANDOM = register(Agent(
-    "muvfa-random",
-    "M-UVFA with modules drawn uniformly (the paper's 'random module selection' baseline)",
-    selector=sel.Uniform()))
+CURIOUS = register(Agent(
+    "curious",
+    "CURIOUS: M-UVFA with learning-progress module selection, self-evaluation and "
+    "prioritized interest replay (Colas et al., 2019)",
+    selector=sel.LearningProgress(window=sel.WINDOW, eps=sel.EPSILON),
+    self_eval_p=0.1, interest_replay=True))
+"""Algorithm 1 of the appendix: 10 % of rollouts are noise-free self-evaluations (uniform
+module) that feed the competence queues; the rest practise a module drawn from p_LP; minibatches
+are split over the per-module "moved" buffers by p_LP."""
+
+MUVFA_RANDOM = register(dataclasses.replace(
+    CURIOUS, name="muvfa-random",
+    description="M-UVFA with modules drawn uniformly (the paper's 'random module selection' "
+                "baseline); otherwise identical to curious",
+    selector=sel.Uniform(window=sel.WINDOW)))
+"""CURIOUS with the selector swapped for a uniform one, and nothing else: the minibatch split
+over module buffers follows the selector's probabilities, so it is uniform too (SPEC: "minibatch
+split uniformly over module buffers"). It keeps self-evaluation (p = 0.1) on purpose: then the
+two agents collect the same mix of noisy and noise-free episodes and differ only in the
+selector, so a gap between them is the selector's; and its competence/LP records (tracked, not
+used) can be plotted next to CURIOUS's. Its self-evaluations cost it 10 % of its exploration
+rollouts exactly as they cost CURIOUS."""
 
 HER_FLAT = register(Agent(
     "her-flat",

@@ -1,10 +1,20 @@
 """Module selectors: which module each exploration rollout practises.
 
-A selector is a triple of pure functions over a pytree state, optax-style, so CURIOUS, M-UVFA
-with random modules and flat HER differ in a component rather than in a copied training loop:
+A selector is four pure functions over a pytree state, optax-style, so CURIOUS, M-UVFA with
+random modules and flat HER differ in a component rather than in a copied training loop:
   init(num_modules) -> state
   probs(state) -> (N,) selection probabilities
-  update(state, module (B,), success (B,)) -> state   # final-step successes of B rollouts
+  update(state, module (B,), success (B,), mask (B,) bool | None) -> state
+      final-step successes of B rollouts; only rollouts with mask True count (CURIOUS feeds its
+      competence queues from self-evaluation rollouts only). mask=None means all count.
+  diagnostics(state) -> {"competence": (N,), "lp": (N,)}   # the appendix's Fig. 2 curves
+
+Both built-in selectors keep the same per-module competence queues (SPEC section 2), so every
+agent records competence and LP: `LearningProgress` selects by them, `Uniform` only tracks them.
+The queues are fixed-size circular arrays of 2l results plus a count per module, with
+w = min(size // 2, l):
+  competence C = mean of the newest w results,  LP = |mean(newest w) - mean(the w before)|,
+and C = LP = 0 while a module has fewer than 2 results (w = 0).
 """
 
 from __future__ import annotations
@@ -14,36 +24,133 @@ from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
+from flax import struct
+
+WINDOW = 300  # l: competence window (the queue holds 2l results)
+EPSILON = 0.4  # share of uniform selection mixed into p_LP
 
 
 class ModuleSelector(NamedTuple):
     init: Callable[[int], Any]
     probs: Callable[[Any], jax.Array]
-    update: Callable[[Any, jax.Array, jax.Array], Any]
+    update: Callable[..., Any]  # (state, module, success, mask=None) -> state
+    diagnostics: Callable[[Any], dict]
 
 
-def uniform() -> ModuleSelector:
-    """Every module equally often (M-UVFA with random module selection)."""
+# ---- competence queues ---------------------------------------------------------------------
 
-    def init(num_modules: int):
-        return jnp.full((num_modules,), 1.0 / num_modules)  # the state is the fixed distribution
+@struct.dataclass
+class CompetenceQueues:
+    results: jax.Array  # (N, 2l) float32, circular: result k of module i sits at slot k % 2l
+    count: jax.Array  # (N,) int32: results ever pushed (the queue size is min(count, 2l))
 
-    def probs(state):
-        return state
+    @property
+    def window(self) -> int:
+        return self.results.shape[1] // 2
 
-    def update(state, module, success):
-        del module, success
-        return state
 
-    return ModuleSelector(init, probs, update)
+def queues_init(num_modules: int, window: int = WINDOW) -> CompetenceQueues:
+    if num_modules < 1 or window < 1:
+        raise ValueError(f"need num_modules >= 1 and window >= 1, got {num_modules}, {window}")
+    return CompetenceQueues(jnp.zeros((num_modules, 2 * window), jnp.float32),
+                            jnp.zeros((num_modules,), jnp.int32))
+
+
+def queues_push(queues: CompetenceQueues, module, success, mask=None) -> CompetenceQueues:
+    """Push results in batch order (a module may appear several times in one batch)."""
+    module = jnp.asarray(module, jnp.int32).reshape(-1)
+    success = jnp.asarray(success, jnp.float32).reshape(-1)
+    mask = jnp.ones(module.shape, bool) if mask is None else jnp.asarray(mask, bool).reshape(-1)
+    capacity = queues.results.shape[1]
+
+    def push(q, item):
+        m, s, keep = item
+        slot = q.count[m] % capacity
+        results = q.results.at[m, slot].set(jnp.where(keep, s, q.results[m, slot]))
+        return CompetenceQueues(results, q.count.at[m].add(keep.astype(jnp.int32))), None
+
+    return jax.lax.scan(push, queues, (module, success, mask))[0]
+
+
+def competence_and_lp(queues: CompetenceQueues) -> tuple[jax.Array, jax.Array]:
+    """(N,) competence and (N,) |LP| from each module's newest 2w results."""
+    capacity = queues.results.shape[1]
+    size = jnp.minimum(queues.count, capacity)
+    w = jnp.minimum(size // 2, queues.window)[:, None]
+    age = (queues.count[:, None] - 1 - jnp.arange(capacity)) % capacity  # 0 = newest
+    newest = (age < w).astype(jnp.float32)
+    before = ((age >= w) & (age < 2 * w)).astype(jnp.float32)
+    denom = jnp.maximum(w[:, 0], 1).astype(jnp.float32)
+    c_new = (queues.results * newest).sum(1) / denom
+    c_old = (queues.results * before).sum(1) / denom
+    return c_new, jnp.abs(c_new - c_old)
+
+
+def _diagnostics(queues: CompetenceQueues) -> dict:
+    competence, lp = competence_and_lp(queues)
+    return {"competence": competence, "lp": lp}
+
+
+def eps_mixture(scores: jax.Array, eps: float) -> jax.Array:
+    """eps/N + (1 - eps) * scores / sum(scores); uniform while every score is 0."""
+    n = scores.shape[-1]
+    total = scores.sum(-1, keepdims=True)
+    mixed = eps / n + (1.0 - eps) * scores / jnp.where(total > 0, total, 1.0)
+    return jnp.where(total > 0, mixed, 1.0 / n)
+
+
+# ---- the selectors -------------------------------------------------------------------------
+
+def uniform(window: int = WINDOW) -> ModuleSelector:
+    """Every module equally often (M-UVFA with random module selection). It still keeps the
+    competence queues so its runs record competence and LP like CURIOUS's."""
+
+    def probs(state: CompetenceQueues):
+        n = state.count.shape[0]
+        return jnp.full((n,), 1.0 / n)
+
+    return ModuleSelector(lambda n: queues_init(n, window), probs, queues_push, _diagnostics)
+
+
+def learning_progress(window: int = WINDOW, eps: float = EPSILON) -> ModuleSelector:
+    """CURIOUS: p(M_i) = eps/N + (1 - eps) |LP_i| / sum_j |LP_j| (SPEC section 2)."""
+
+    def probs(state: CompetenceQueues):
+        return eps_mixture(competence_and_lp(state)[1], eps)
+
+    return ModuleSelector(lambda n: queues_init(n, window), probs, queues_push, _diagnostics)
+
+
+def _check_window_eps(window: int, eps: float | None = None):
+    if window < 1:
+        raise ValueError(f"selector window must be >= 1, got {window}")
+    if eps is not None and not 0.0 <= eps <= 1.0:
+        raise ValueError(f"selector eps must be in [0, 1], got {eps}")
 
 
 @dataclasses.dataclass(frozen=True)
 class Uniform:
     """Selector config (hashable, JSON-able); `build()` gives the pure functions."""
+    window: int = WINDOW  # competence window, for the records only
+
+    def __post_init__(self):
+        _check_window_eps(self.window)
 
     def build(self) -> ModuleSelector:
-        return uniform()
+        return uniform(self.window)
+
+
+@dataclasses.dataclass(frozen=True)
+class LearningProgress:
+    """CURIOUS's learning-progress selector: window l, queue 2l, eps-uniform mixture."""
+    window: int = WINDOW
+    eps: float = EPSILON
+
+    def __post_init__(self):
+        _check_window_eps(self.window, self.eps)
+
+    def build(self) -> ModuleSelector:
+        return learning_progress(self.window, self.eps)
 
 
 SelectorConfig = Any  # any frozen dataclass with `build() -> ModuleSelector`
@@ -51,4 +158,22 @@ SelectorConfig = Any  # any frozen dataclass with `build() -> ModuleSelector`
 
 def select(selector: ModuleSelector, state, key: jax.Array, n: int) -> jax.Array:
     """(n,) module ids drawn independently from the selector's probabilities."""
-    return jax.random.choice(key, selector.probs(state).shape[0], (n,), p=selector.probs(state))
+    p = selector.probs(state)
+    return jax.random.choice(key, p.shape[0], (n,), p=p)
+
+
+def minibatch_split(probs: jax.Array, n: int) -> jax.Array:
+    """(n,) module ids, sorted: module i gets floor(n p_i) slots (prioritized interest replay),
+    and the n - sum floor(n p_i) leftover slots go one each to the modules with the largest
+    remainders n p_i - floor(n p_i) (ties: lower module id first; Hamilton's method). So the
+    split is deterministic, sums to n and is the integer split closest to n p."""
+    if n < 1:
+        raise ValueError(f"minibatch size must be >= 1, got {n}")
+    exact = probs * n
+    base = jnp.floor(exact)
+    leftover = n - base.sum()
+    order = jnp.argsort(-(exact - base), stable=True)
+    rank = jnp.zeros(probs.shape[0], jnp.int32).at[order].set(jnp.arange(probs.shape[0]))
+    counts = base + (rank < leftover)
+    ids = jnp.searchsorted(jnp.cumsum(counts), jnp.arange(n), side="right")
+    return jnp.minimum(ids, probs.shape[0] - 1).astype(jnp.int32)

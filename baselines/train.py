@@ -55,8 +55,9 @@ class TrainState:
 
 
 def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
-            module: jax.Array, noisy: bool) -> tuple[replay.Episodes, jax.Array]:
-    """One episode of `module`; returns it (no leading axis) and its final-step success."""
+            module: jax.Array, noisy) -> tuple[replay.Episodes, jax.Array]:
+    """One episode of `module`; returns it (no leading axis) and its final-step success.
+    `noisy`: a Python bool, or a traced () bool (self-evaluation rollouts are noise-free)."""
     reset_key, noise_key = jax.random.split(key)
     first = env.reset(reset_key, module)
 
@@ -64,8 +65,8 @@ def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
         info = state.info
         goal = learner.layout.policy_goal(info["goals"], info["module"])  # flat HER: all goals
         action = ddpg.policy(learner, cfg, state.obs, info["module"], goal)
-        if noisy:
-            action = ddpg.explore(step_key, action, cfg)
+        if noisy is not False:
+            action = jnp.where(noisy, ddpg.explore(step_key, action, cfg), action)
         seen = (state.obs, info["outcomes"], info["gripper"], info["goals"])
         return env.step(state, action), (seen, action)
 
@@ -79,9 +80,25 @@ def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
     return episode, last.metrics["success"]
 
 
-def rollouts(env, learner, cfg, key, modules, noisy: bool):
+def rollouts(env, learner, cfg, key, modules, noisy):
+    """`noisy`: a Python bool for all rollouts, or a (B,) bool array, one flag per rollout."""
     keys = jax.random.split(key, modules.shape[0])
-    return jax.vmap(lambda k, m: rollout(env, learner, cfg, k, m, noisy))(keys, modules)
+    if isinstance(noisy, bool):
+        return jax.vmap(lambda k, m: rollout(env, learner, cfg, k, m, noisy))(keys, modules)
+    return jax.vmap(lambda k, m, z: rollout(env, learner, cfg, k, m, z))(keys, modules, noisy)
+
+
+def plan_rollouts(selector: sel.ModuleSelector, selector_state, key: jax.Array, n: int,
+                  self_eval_p: float, num_modules: int) -> tuple[jax.Array, jax.Array]:
+    """(n,) modules and (n,) self-evaluation flags for one cycle (Algorithm 1 of the appendix):
+    each rollout is, with probability `self_eval_p`, a noise-free self-evaluation of a module
+    drawn uniformly over all N modules (distractors included, so every module's competence is
+    measured); otherwise an exploration rollout of a module drawn from the selector."""
+    eval_key, uniform_key, select_key = jax.random.split(key, 3)
+    self_eval = jax.random.uniform(eval_key, (n,)) < self_eval_p
+    uniform_modules = jax.random.randint(uniform_key, (n,), 0, num_modules)
+    chosen = sel.select(selector, selector_state, select_key, n)
+    return jnp.where(self_eval, uniform_modules, chosen).astype(jnp.int32), self_eval
 
 
 def update_normaliser(learner: ddpg.Learner, env, config: TrainConfig,
@@ -95,12 +112,36 @@ def update_normaliser(learner: ddpg.Learner, env, config: TrainConfig,
     return learner.replace(norm=norm)
 
 
-def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key):
-    """n_updates DDPG steps on minibatches from the buffer, then one Polyak target update."""
+def interest_sampler(probs: jax.Array, batch_size: int) -> dict:
+    """`replay.sample` arguments for prioritized interest replay (SPEC section 2).
+
+    Module i's buffer is the episodes in which module i's outcome moved (`replay.moved_weights`:
+    one buffer with per-module masks samples the same distribution as N separate buffers).
+    A minibatch takes floor(N_mb p_i) transitions from buffer i, the leftover slots going to
+    the largest remainders (`selectors.minibatch_split`); each sample is trained as module i
+    (descriptor substitution) on module i's goal, relabelled by HER with p = 0.8, reward
+    recomputed. The "nothing moved" episodes (the N+1-th buffer) stay stored but are never
+    drawn while a module's buffer is non-empty: no module has any outcome change to learn
+    from in them. While module i's buffer is empty, its slots fall back to uniform over all
+    stored episodes (still as module i), so the batch keeps its size and the split its shares.
+    """
+    train_module = sel.minibatch_split(probs, batch_size)
+    return dict(train_module=train_module, weight_row=train_module)
+
+
+def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key,
+          module_probs: jax.Array | None = None):
+    """n_updates DDPG steps on minibatches from the buffer, then one Polyak target update.
+    With `agent.interest_replay`, minibatches are split over module buffers by `module_probs`
+    (the selector's probabilities); otherwise each transition keeps its episode's module."""
+    interest = {}
+    if agent.interest_replay:
+        interest = interest_sampler(module_probs, config.batch_size)
+        interest["episode_weights"] = replay.moved_weights(buffer)
 
     def one_update(learner, update_key):
         batch = learner.layout.sample(buffer, update_key, config.batch_size, env.compute_reward,
-                                      relabel_p=replay.future_p(config.her_k))
+                                      relabel_p=replay.future_p(config.her_k), **interest)
         return ddpg.update(learner, agent.ddpg, batch)
 
     learner, metrics = jax.lax.scan(one_update, learner, jax.random.split(key, config.n_updates))
@@ -145,14 +186,18 @@ class Trainer:
     def cycle(self, state: TrainState, _):
         env, config, agent, selector = self.env, self.config, self.agent, self.selector
         key, module_key, collect_key, norm_key, learn_key = jax.random.split(state.key, 5)
-        modules = sel.select(selector, state.selector, module_key, config.n_envs)
+        modules, self_eval = plan_rollouts(selector, state.selector, module_key, config.n_envs,
+                                           agent.self_eval_p, env.num_modules)
         episodes, success = rollouts(env, state.learner, agent.ddpg, collect_key, modules,
-                                     noisy=True)
+                                     noisy=~self_eval)
+        # Self-evaluation episodes are stored and trained on too; only they feed competence.
+        selector_state = selector.update(state.selector, modules, success, self_eval)
         buffer = replay.add(state.buffer, episodes)
         learner = update_normaliser(state.learner, env, config, episodes, norm_key)
-        learner, metrics = learn(learner, buffer, env, config, agent, learn_key)
-        selector_state = selector.update(state.selector, modules, success)
+        learner, metrics = learn(learner, buffer, env, config, agent, learn_key,
+                                 selector.probs(selector_state))
         metrics["train_success"] = success.mean()
+        metrics["self_eval_share"] = self_eval.mean()
         return state.replace(learner=learner, buffer=buffer, selector=selector_state,
                              key=key), metrics
 
@@ -162,6 +207,7 @@ class Trainer:
         records = jax.tree.map(jnp.mean, metrics)
         records.update(evaluate(self.env, state.learner, self.config, self.agent, eval_key))
         records["selector_probs"] = self.selector.probs(state.selector)
+        records.update(self.selector.diagnostics(state.selector))  # competence, lp: (N,)
         epoch = state.epoch + 1
         records["epoch"] = epoch
         records["episodes"] = epoch * self.episodes_per_epoch

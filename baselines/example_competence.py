@@ -1,0 +1,54 @@
+"""A worked example of adding an agent without touching the training loop (README: "Adding an
+agent"): the fourth registered baseline, `inverse-competence`.
+
+It practises what it is worst at: p(M_i) = eps/N + (1 - eps) (1 - C_i) / sum_j (1 - C_j), with
+C_i the competence from the same self-evaluation queues CURIOUS uses (uniform while every
+module is fully competent). Unlike learning progress it cannot tell "not yet learned" from
+"unlearnable", so distractor modules (C = 0 forever) keep the largest share: a useful contrast
+with CURIOUS on tasks with distractors.
+
+Everything new lives here: a frozen selector config with `build()`, its pure `probs`, and one
+`register` call. The queues, self-evaluation, interest replay and records are reused as is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+
+from . import agents
+from . import selectors as sel
+
+
+def inverse_competence(window: int = sel.WINDOW, eps: float = sel.EPSILON) -> sel.ModuleSelector:
+    """A selector drawing modules in proportion to 1 - competence, mixed with eps uniform."""
+
+    def probs(state: sel.CompetenceQueues) -> jax.Array:
+        competence, _ = sel.competence_and_lp(state)
+        return sel.eps_mixture(1.0 - competence, eps)
+
+    return sel.ModuleSelector(lambda n: sel.queues_init(n, window), probs, sel.queues_push,
+                              sel.learning_progress(window, eps).diagnostics)
+
+
+@dataclasses.dataclass(frozen=True)
+class InverseCompetence:
+    """Selector config: hashable and JSON-able, so it is part of a trial's identity."""
+    window: int = sel.WINDOW
+    eps: float = sel.EPSILON
+
+    def __post_init__(self):
+        if self.window < 1 or not 0.0 <= self.eps <= 1.0:
+            raise ValueError(f"InverseCompetence needs window >= 1 and eps in [0, 1], "
+                             f"got window={self.window}, eps={self.eps}")
+
+    def build(self) -> sel.ModuleSelector:
+        return inverse_competence(self.window, self.eps)
+
+
+INVERSE_COMPETENCE = agents.register(dataclasses.replace(
+    agents.get("curious"), name="inverse-competence",
+    description="CURIOUS with modules drawn in proportion to 1 - competence (eps-mixed) "
+                "instead of learning progress; a worked example of adding an agent",
+    selector=InverseCompetence()))
