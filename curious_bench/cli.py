@@ -1,0 +1,210 @@
+"""The `curious-bench` command line (tyro subcommands): run, leaderboard, scaling, list, render.
+
+Every bad input exits with status 2 and one line on stderr: `curious-bench: error: <reason>`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+import sys
+from typing import Literal
+
+DEFAULT_STORE = "results/results.sqlite"
+DEFAULT_WORK_DIR = "results"
+JAX_CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"
+
+
+class CliError(ValueError):
+    """A bad input: reported as one line, exit status 2."""
+
+
+def enable_compile_cache() -> None:
+    """JAX's persistent compilation cache (as tests/conftest.py): reruns skip most compiles."""
+    import jax
+
+    cache = os.environ.get(JAX_CACHE_ENV, str(pathlib.Path.home() / ".cache" / "curious_bench"
+                                              / "jax"))
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def _check_dir_writable(path: pathlib.Path, what: str) -> None:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise CliError(f"cannot write to {what} {path}: {e.strerror or e}") from None
+
+
+def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str, ...] | None,
+                 seeds: tuple[int, ...] | None, n_seeds: int | None, budget: dict):
+    """The protocol's cells, narrowed to the given tasks/agents/seeds, budget fields overridden
+    (an overridden budget runs under the protocol name `<protocol>-custom`)."""
+    from curious_bench import protocol as proto
+
+    base = proto.get_protocol(protocol)
+    if seeds is not None and n_seeds is not None:
+        raise CliError("give --seeds or --n-seeds, not both")
+    if n_seeds is not None:
+        seeds = tuple(range(n_seeds))
+    seeds = base.seeds if seeds is None else tuple(seeds)
+    if not seeds:
+        raise CliError("zero seeds: a run needs at least one seed")
+    budget = {k: v for k, v in budget.items() if v is not None}
+    train = dataclasses.replace(base.train, **budget) if budget else base.train
+    name = f"{base.name}-custom" if budget else base.name
+    return [proto.CellSpec(t, a, seeds, train, name, base.version)
+            for t in (tasks or base.tasks) for a in (agents or base.agents)]
+
+
+def run(protocol: str = "smoke", task: tuple[str, ...] | None = None,
+        agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
+        n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
+        executor: Literal["local", "ray"] = "local", address: str | None = None,
+        chunk_epochs: int = 1, n_epochs: int | None = None, cycles_per_epoch: int | None = None,
+        n_updates: int | None = None, n_envs: int | None = None, batch_size: int | None = None,
+        buffer_episodes: int | None = None, n_eval: int | None = None) -> None:
+    """Run a protocol (every task x agent x seed), or a part of it, into the results store.
+
+    Finished trials already in the store are skipped; unfinished cells resume from their last
+    checkpoint under WORK_DIR/checkpoints/.
+
+    Args:
+        protocol: smoke (CI, a minute), quick (a CPU hour) or paper (SPEC budget).
+        task: only these task ids (default: the protocol's).
+        agent: only these agents (default: the protocol's, i.e. every registered agent).
+        seeds: explicit seeds (default: the protocol's).
+        n_seeds: seeds 0..n-1 instead of the protocol's.
+        store: the SQLite results store (created if missing; a foreign file is refused).
+        work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/.
+        executor: local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]').
+        address: the Ray cluster's address (with --executor ray).
+        chunk_epochs: epochs per jitted call (checkpoints and progress between chunks).
+        n_epochs: override the protocol's epochs (the run is then "<protocol>-custom").
+        cycles_per_epoch: override cycles per epoch.
+        n_updates: override DDPG updates per cycle.
+        n_envs: override exploration rollouts per cycle.
+        batch_size: override the minibatch size (must fit in the buffer's transitions).
+        buffer_episodes: override the replay buffer size in episodes.
+        n_eval: override evaluation rollouts per epoch.
+    """
+    from curious_bench import executors, runner
+    from curious_bench.store import Store
+
+    budget = dict(n_epochs=n_epochs, cycles_per_epoch=cycles_per_epoch, n_updates=n_updates,
+                  n_envs=n_envs, batch_size=batch_size, buffer_episodes=buffer_episodes,
+                  n_eval=n_eval)
+    cells = select_cells(protocol, task, agent, seeds, n_seeds, budget)
+    pool = executors.get_executor(executor, address)
+    _check_dir_writable(pathlib.Path(work_dir), "the work directory")
+    _check_dir_writable(pathlib.Path(store).parent, "the store's directory")
+    enable_compile_cache()
+    with Store(store) as db:
+        runner.run_cells(cells, db, work_dir, pool, chunk_epochs=chunk_epochs)
+        print(f"{db.count('trials')} trials, {db.count('epochs')} epoch records in {store}")
+
+
+def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "leaderboard",
+                protocol: str | None = None, baseline: str = "muvfa-random",
+                figures: bool = True) -> None:
+    """Write leaderboard.md/.csv/.html, records.csv and figures/ from the results store.
+
+    Args:
+        store: the SQLite results store written by `run`.
+        out_dir: the output directory (created if missing).
+        protocol: only this protocol's trials (default: all).
+        baseline: the agent that significance marks compare against.
+        figures: draw learning curves and per-module curves (embedded in the HTML).
+    """
+    from curious_bench import leaderboard as lb
+
+    if not pathlib.Path(store).is_file():
+        raise CliError(f"no results store at {store} (run `curious-bench run` first)")
+    paths = lb.write(store, out_dir, protocol, baseline, with_figures=figures)
+    for path in paths.values():
+        print(path)
+
+
+def scaling(executor: Literal["local", "ray"] = "local", address: str | None = None) -> None:
+    """The scaling study (modules added as distractors or as achievable modules).
+
+    Args:
+        executor: local or ray.
+        address: the Ray cluster's address (with --executor ray).
+    """
+    from curious_bench import scaling as study
+
+    study.main(executor=executor, address=address)
+
+
+def list_() -> None:
+    """Print the registered tasks, agents and protocols."""
+    from curious_bench import protocol as proto
+    from curious_bench import tasks
+    from curious_bench.baselines import agents
+
+    print("tasks:")
+    for t in tasks.list_tasks():
+        print(f"  {t}")
+    print("agents:")
+    for a in agents.list_agents():
+        print(f"  {a}: {agents.get(a).description}")
+    print("protocols:")
+    for name in proto.list_protocols():
+        p = proto.get_protocol(name)
+        b = p.train
+        print(f"  {name} (v{p.version}): {p.description}; tasks {', '.join(p.tasks)}; "
+              f"{len(p.seeds)} seeds; {b.n_epochs} epochs x {b.cycles_per_epoch} cycles x "
+              f"({b.n_envs} episodes, {b.n_updates} updates), batch {b.batch_size}, "
+              f"{b.n_eval} eval rollouts")
+
+
+def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str = DEFAULT_STORE,
+           work_dir: str = DEFAULT_WORK_DIR, rollout_seed: int = 0) -> None:
+    """Render a video of a trained policy (a trial's latest checkpoint) on one module.
+
+    Args:
+        trial_id: the trial (see records.csv or the store's trials table).
+        out: the video file: .gif (Pillow) or .mp4 (needs ffmpeg).
+        module: the module id the episode practises.
+        store: the results store holding the trial.
+        work_dir: the run's work directory (holding checkpoints/).
+        rollout_seed: the PRNG seed of the rendered episode.
+    """
+    from curious_bench import render_policy
+
+    _check_dir_writable(pathlib.Path(out).resolve().parent, "the output directory")
+    path = render_policy.render_trial(store, work_dir, trial_id, module, out, rollout_seed)
+    print(path)
+
+
+COMMANDS = {"run": run, "leaderboard": leaderboard, "scaling": scaling, "list": list_,
+            "render": render}
+
+
+def main(argv: list[str] | None = None) -> int:
+    import tyro
+
+    from curious_bench.store import StoreError
+
+    try:
+        tyro.extras.subcommand_cli_from_dict(
+            COMMANDS, prog="curious-bench", args=argv,
+            description="curious_bench: every agent on every task under one protocol.")
+    except (CliError, StoreError, ValueError, KeyError, ImportError) as e:
+        reason = e.args[0] if e.args else type(e).__name__
+        print(f"curious-bench: error: {reason}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,85 @@
+"""Figures (matplotlib, Agg backend: no display needed).
+
+- `learning_curves`: achievable-mean success per agent over env steps, with a 95 % CI band
+  (normal approximation over seeds; with one seed, the Bernoulli CI of its n_eval rollouts).
+- `module_curves`: one run's per-module evaluation success, competence, LP and selection
+  probability over epochs, in the style of the appendix's Fig. 2.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from curious_bench import stats  # noqa: E402
+from curious_bench.store import Trial  # noqa: E402
+
+
+def _n_eval(trial: Trial) -> int:
+    return int(json.loads(trial.meta["config_json"])["train"]["n_eval"])
+
+
+def curve_band(trials: list[Trial]):
+    """(env steps, mean success, CI half-width) of a group of seeds of one (task, agent)."""
+    length = min(t.epochs["success_mean"].shape[0] for t in trials)
+    curves = np.stack([t.epochs["success_mean"][:length] for t in trials])
+    steps = trials[0].epochs["env_steps"][:length]
+    if len(trials) > 1:
+        mean, half = stats.seed_ci(curves)
+    else:
+        mean, half = curves[0], stats.bernoulli_ci(np.clip(curves[0], 0, 1), _n_eval(trials[0]))
+    return steps, mean, half
+
+
+def learning_curves(groups: dict[str, list[Trial]], title: str, path: pathlib.Path):
+    """One line per agent (`groups`: agent -> its seeds' trials) with its CI band."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for agent, trials in groups.items():
+        steps, mean, half = curve_band(trials)
+        line, = ax.plot(steps, mean, marker="o", ms=3, label=f"{agent} (n={len(trials)})")
+        ax.fill_between(steps, np.clip(mean - half, 0, 1), np.clip(mean + half, 0, 1),
+                        color=line.get_color(), alpha=0.2)
+    ax.set(xlabel="training env steps", ylabel="success (achievable modules)", ylim=(-0.02, 1.02),
+           title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+PANELS = (("success", "eval success"), ("competence", "competence"),
+          ("lp", "learning progress"), ("probs", "selection probability"))
+
+
+def module_curves(trial: Trial, title: str, path: pathlib.Path):
+    """Per-module curves of one run; panels with no records say so instead of plotting zeros."""
+    fig, axes = plt.subplots(1, len(PANELS), figsize=(4.0 * len(PANELS), 3.4), sharex=True)
+    epochs, names = trial.epochs["epoch"], trial.module_names
+    for ax, (key, label) in zip(axes, PANELS):
+        ax.set(title=label, xlabel="epoch")
+        ax.grid(alpha=0.3)
+        values = trial.epochs.get(key)
+        if values is None or not np.isfinite(values).any():
+            ax.text(0.5, 0.5, "not recorded by this agent", ha="center", va="center",
+                    transform=ax.transAxes, fontsize=9, color="gray")
+            continue
+        for m in range(values.shape[1]):
+            if np.isfinite(values[:, m]).any():
+                ax.plot(epochs, values[:, m], label=names[m] if m < len(names) else f"m{m}")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def _save(fig, path: pathlib.Path) -> pathlib.Path:
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,224 @@
+"""Leaderboard tables (Markdown, CSV, HTML with embedded figures) from the results store.
+
+One row per (protocol, task, agent): final and area-under-curve achievable success (mean over
+seeds with a 95 % normal-approximation CI, and the IQM with a bootstrap CI), final success per
+achievable module, seeds, env steps per seed, wall time, device, and significance marks against a
+baseline agent (one-tailed Mann-Whitney U at alpha = 0.01 over seeds: ▲ better, ▼ worse). The
+per-epoch records behind the tables are written as `records.csv`.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import html
+import io
+import pathlib
+from collections import defaultdict
+
+import numpy as np
+
+from curious_bench import figures, stats
+from curious_bench.store import Store, Trial
+
+DEFAULT_OUT = "leaderboard"
+DEFAULT_BASELINE = "muvfa-random"
+
+
+@dataclasses.dataclass
+class Row:
+    protocol: str
+    task: str
+    agent: str
+    seeds: int
+    final: float
+    final_ci: float
+    final_iqm: float
+    final_iqm_ci: tuple[float, float]
+    auc: float
+    auc_ci: float
+    modules: dict[str, float]  # final success per achievable module, mean over seeds
+    env_steps: int
+    wall_time: float
+    device: str
+    final_mark: str = ""
+    auc_mark: str = ""
+
+
+def group(trials: list[Trial]) -> dict[tuple[str, str, str], list[Trial]]:
+    out: dict[tuple[str, str, str], list[Trial]] = defaultdict(list)
+    for t in trials:
+        out[(t.meta["protocol"], t.meta["task"], t.meta["agent"])].append(t)
+    return dict(out)
+
+
+def _final(t: Trial) -> float:
+    return float(t.epochs["success_mean"][-1])
+
+
+def _auc(t: Trial) -> float:
+    return float(stats.auc(t.epochs["success_mean"], t.epochs["env_steps"]))
+
+
+def summarize(key: tuple[str, str, str], trials: list[Trial]) -> Row:
+    finals, aucs = [_final(t) for t in trials], [_auc(t) for t in trials]
+    first = trials[0]
+    names = first.module_names
+    per_module = np.nanmean(np.stack([t.epochs["success"][-1] for t in trials]), axis=0)
+    modules = {names[m]: float(per_module[m]) for m in np.flatnonzero(first.achievable)}
+    return Row(*key, seeds=len(trials), final=float(np.mean(finals)),
+               final_ci=float(stats.seed_ci(finals)[1]), final_iqm=stats.iqm(finals),
+               final_iqm_ci=stats.iqm_ci(finals), auc=float(np.mean(aucs)),
+               auc_ci=float(stats.seed_ci(aucs)[1]), modules=modules,
+               env_steps=int(first.meta["env_steps"] or 0),
+               wall_time=float(np.mean([t.meta["wall_time"] or 0.0 for t in trials])),
+               device=first.meta["device"] or "")
+
+
+def mark_against(rows: list[Row], groups: dict, baseline: str) -> None:
+    """Significance marks of each row against the baseline agent on the same protocol/task."""
+    for row in rows:
+        base = groups.get((row.protocol, row.task, baseline))
+        if row.agent == baseline:
+            row.final_mark = row.auc_mark = "baseline"
+        elif base is not None:
+            mine = groups[(row.protocol, row.task, row.agent)]
+            row.final_mark = stats.significance([_final(t) for t in mine],
+                                                [_final(t) for t in base])
+            row.auc_mark = stats.significance([_auc(t) for t in mine], [_auc(t) for t in base])
+
+
+def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE) -> list[Row]:
+    groups = group(trials)
+    rows = [summarize(k, v) for k, v in sorted(groups.items())]
+    mark_against(rows, groups, baseline)
+    return rows
+
+
+# -- table formats -----------------------------------------------------------------------------
+COLUMNS = ("protocol", "task", "agent", "seeds", "final success", "final IQM [95% CI]",
+           "AUC success", "per-module final success", "env steps/seed", "wall time (s)",
+           "device")
+
+
+def _cells(row: Row) -> list[str]:
+    lo, hi = row.final_iqm_ci
+    final = f"{row.final:.3f} ± {row.final_ci:.3f}" + (f" {row.final_mark}" if row.final_mark else "")
+    auc = f"{row.auc:.3f} ± {row.auc_ci:.3f}" + (f" {row.auc_mark}" if row.auc_mark else "")
+    modules = ", ".join(f"{k} {v:.2f}" for k, v in row.modules.items())
+    return [row.protocol, row.task, row.agent, str(row.seeds), final,
+            f"{row.final_iqm:.3f} [{lo:.3f}, {hi:.3f}]", auc, modules, str(row.env_steps),
+            f"{row.wall_time:.1f}", row.device]
+
+
+def to_markdown(rows: list[Row], baseline: str) -> str:
+    lines = ["# curious_bench leaderboard", "",
+             f"Mean over seeds ± 95 % CI (normal approximation). ▲/▼: better/worse than "
+             f"`{baseline}` (one-tailed Mann-Whitney U over seeds, alpha = 0.01).", "",
+             "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(_cells(r)) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def to_csv(rows: list[Row]) -> str:
+    """Machine-readable: one column per number (CIs and marks separate)."""
+    out = io.StringIO()
+    writer = csv.writer(out)
+    modules = sorted({m for r in rows for m in r.modules})
+    writer.writerow(["protocol", "task", "agent", "seeds", "final", "final_ci95", "final_iqm",
+                     "final_iqm_lo", "final_iqm_hi", "final_mark", "auc", "auc_ci95",
+                     "auc_mark", *[f"final_{m}" for m in modules], "env_steps", "wall_time_s",
+                     "device"])
+    for r in rows:
+        writer.writerow([r.protocol, r.task, r.agent, r.seeds, r.final, r.final_ci, r.final_iqm,
+                         *r.final_iqm_ci, r.final_mark, r.auc, r.auc_ci, r.auc_mark,
+                         *[r.modules.get(m, "") for m in modules], r.env_steps, r.wall_time,
+                         r.device])
+    return out.getvalue()
+
+
+def records_csv(trials: list[Trial]) -> str:
+    """Every stored epoch of every trial: the records behind the tables."""
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(["protocol", "task", "agent", "seed", "trial_id", "epoch", "env_steps",
+                     "wall_time_s", "success_mean", "success", "competence", "lp", "probs"])
+    for t in trials:
+        e = t.epochs
+        for i in range(e["epoch"].shape[0]):
+            per = [" ".join(f"{v:.4g}" for v in e[k][i]) if k in e else ""
+                   for k in ("success", "competence", "lp", "probs")]
+            writer.writerow([t.meta["protocol"], t.meta["task"], t.meta["agent"], t.meta["seed"],
+                             t.meta["trial_id"], int(e["epoch"][i]), int(e["env_steps"][i]),
+                             e["wall_time"][i], e["success_mean"][i], *per])
+    return out.getvalue()
+
+
+def to_html(rows: list[Row], baseline: str, images: list[tuple[str, str]]) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in _cells(r)) + "</tr>"
+                   for r in rows)
+    figs = "".join(f'<figure><img src="{html.escape(src)}" alt="{html.escape(cap)}">'
+                   f"<figcaption>{html.escape(cap)}</figcaption></figure>" for cap, src in images)
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>curious_bench leaderboard"
+            f"</title><style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:"
+            f"collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;font-size:90%}}"
+            f"img{{max-width:100%}}</style></head><body><h1>curious_bench leaderboard</h1>"
+            f"<p>Mean over seeds ± 95 % CI (normal approximation). ▲/▼: better/worse than "
+            f"<code>{html.escape(baseline)}</code> (one-tailed Mann-Whitney U over seeds, "
+            f"alpha = 0.01).</p><table><tr>{head}</tr>{body}</table><h2>Figures</h2>{figs}"
+            f"</body></html>\n")
+
+
+# -- the whole output directory ----------------------------------------------------------------
+def check_writable(out_dir: pathlib.Path) -> None:
+    """A clear one-line error before any work when `out_dir` cannot be written."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"cannot write to output directory {out_dir}: "
+                         f"{e.strerror or e}") from None
+
+
+def _figures(trials: list[Trial], out_dir: pathlib.Path) -> list[tuple[str, str]]:
+    images = []
+    by_task: dict[tuple[str, str], dict[str, list[Trial]]] = defaultdict(lambda: defaultdict(list))
+    for t in trials:
+        by_task[(t.meta["protocol"], t.meta["task"])][t.meta["agent"]].append(t)
+    for (protocol, task), agents in sorted(by_task.items()):
+        name = f"figures/{protocol}_{task}_curves.png"
+        figures.learning_curves(dict(agents), f"{task} ({protocol})", out_dir / name)
+        images.append((f"{task} ({protocol}): learning curves", name))
+        for agent, seeds in sorted(agents.items()):
+            run = seeds[0]
+            name = f"figures/{protocol}_{task}_{agent}_seed{run.meta['seed']}_modules.png"
+            figures.module_curves(run, f"{task} ({protocol}), {agent}, seed {run.meta['seed']}",
+                                  out_dir / name)
+            images.append((f"{task} ({protocol}), {agent}, seed {run.meta['seed']}: per module",
+                           name))
+    return images
+
+
+def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_OUT,
+          protocol: str | None = None, baseline: str = DEFAULT_BASELINE,
+          with_figures: bool = True) -> dict[str, pathlib.Path]:
+    """Write leaderboard.md/.csv/.html, records.csv and figures/ into `out_dir`."""
+    out_dir = pathlib.Path(out_dir)
+    check_writable(out_dir)
+    with Store(store_path, create=False) as store:
+        trials = store.trials(protocol)
+    if not trials:
+        raise ValueError(f"no finished trials in {store_path}"
+                         + (f" for protocol {protocol!r}" if protocol else ""))
+    rows = build_rows(trials, baseline)
+    images = _figures(trials, out_dir) if with_figures else []
+    paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
+             "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}
+    paths["md"].write_text(to_markdown(rows, baseline))
+    paths["csv"].write_text(to_csv(rows))
+    paths["html"].write_text(to_html(rows, baseline, images))
+    paths["records"].write_text(records_csv(trials))
+    return paths

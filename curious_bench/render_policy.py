@@ -1,0 +1,64 @@
+"""A video of a trained policy: a trial's latest checkpoint -> `tasks.render.record_episode`.
+
+The trial's cell is rebuilt from the store (task, agent, budget, the cell's seeds) and checked
+against the stored cell id, so the checkpoint found is the one this trial wrote.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+import jax
+
+from curious_bench.baselines import agents, checkpoint, ddpg, train
+from curious_bench.baselines.train import TrainConfig
+from curious_bench.protocol import CellSpec, cell_id
+from curious_bench.runner import seed_keys
+from curious_bench.store import Store
+from curious_bench import tasks
+
+
+def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
+    """(the trial's cell, the trial's seed) from the store."""
+    with Store(store_path, create=False) as store:
+        rows = [m for m in store.trial_meta(status="finished") + store.trial_meta(status="running")
+                if m["trial_id"] == trial]
+        if not rows:
+            raise ValueError(f"no trial {trial!r} in {store_path}")
+        meta = rows[0]
+        siblings = [m for m in store.trial_meta(status="finished") +
+                    store.trial_meta(status="running") if m["cell_id"] == meta["cell_id"]]
+    config = json.loads(meta["config_json"])
+    budget = {k: v for k, v in config["train"].items() if k != "_type"}
+    seeds = tuple(sorted(m["seed"] for m in siblings))
+    cell = CellSpec(meta["task"], meta["agent"], seeds, TrainConfig(**budget), meta["protocol"],
+                    meta["protocol_version"])
+    if cell_id(cell) != meta["cell_id"]:
+        raise ValueError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
+                         "registry changed since it ran)")
+    return cell, meta["seed"]
+
+
+def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_seed: int = 0):
+    cell, seed = cell_of_trial(store_path, trial)
+    env = tasks.make(cell.task_id)
+    if not hasattr(env.config, "n_cubes"):
+        raise ValueError(f"task {cell.task_id} has no scene to render (a stand-in task)")
+    if not 0 <= module < env.num_modules:
+        raise ValueError(f"module must be in [0, {env.num_modules}), got {module}")
+    agent = agents.get(cell.agent_name)
+    trainer = train.make_train(env, cell.train, agent)
+    directory = pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
+    like = jax.jit(jax.vmap(trainer.init))(seed_keys(cell.seeds))
+    state, _ = checkpoint.restore(directory, like)
+    learner = jax.tree.map(lambda x: x[cell.seeds.index(seed)], state.learner)
+
+    def policy(s):
+        goal = learner.layout.policy_goal(s.info["goals"], s.info["module"])
+        return ddpg.policy(learner, agent.ddpg, s.obs, s.info["module"], goal)
+
+    from curious_bench.tasks import render
+
+    render.record_episode(env, policy, jax.random.PRNGKey(rollout_seed), module, out)
+    return pathlib.Path(out)

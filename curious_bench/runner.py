@@ -1,0 +1,279 @@
+"""The runner: cells (task x agent, seeds vmapped) -> per-epoch records -> the results store.
+
+`run_cell(cell, work_dir)` trains one cell and never touches the store, so any executor can run
+it anywhere: it builds the env and agent, compiles `vmap` over seeds once, runs the epochs in
+chunks (one jitted call per chunk), and after every chunk writes the records so far and then an
+orbax checkpoint under `work_dir/checkpoints/<cell_id>/`. Started again, it resumes from the
+latest checkpoint. `run_cells(cells, store, work_dir, executor)` is the driver and the store's one
+writer: it skips cells whose trials are all finished and writes each result in one transaction
+as it arrives.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import importlib.metadata
+import os
+import pathlib
+import resource
+import shutil
+import time
+from typing import Any, Iterable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from rich.console import Console
+from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                           TimeElapsedColumn, TimeRemainingColumn)
+
+from curious_bench import tasks
+from curious_bench.baselines import agents, train
+from curious_bench.executors import Executor, LocalExecutor
+from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
+from curious_bench.store import Store, to_json
+
+DEFAULT_CHUNK_EPOCHS = 1
+HISTORY_FILE = "records.npz"  # records of the epochs done so far, next to the checkpoints
+LIBRARIES = ("curious-bench", "jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "flax", "optax",
+             "orbax-checkpoint", "numpy")
+# Per-module records (N,) per epoch that have their own store columns; other scalars go to JSON.
+MODULE_RECORDS = {"eval_success": "success_json", "competence": "competence_json",
+                  "lp": "lp_json", "selector_probs": "probs_json"}
+COUNTERS = ("epoch", "episodes", "env_steps", "eval_success_mean")
+
+
+@dataclasses.dataclass
+class CellResult:
+    """What one cell produced (picklable: numpy and plain Python only)."""
+
+    cell: CellSpec
+    cell_id: str
+    trial_ids: tuple[str, ...]
+    records: dict[str, np.ndarray]  # each (n_seeds, n_epochs, ...)
+    epoch_wall: np.ndarray  # (n_epochs,) seconds since the cell began (compile included)
+    wall_time: float  # seconds, this call and any interrupted ones it resumed
+    compile_time: float  # seconds spent compiling in this call
+    env_steps: int  # training env steps per seed
+    peak_memory: int | None  # bytes: the device's peak if it reports one, else the process RSS
+    versions: dict[str, str]
+    device: str
+    module_names: tuple[str, ...]
+    achievable: tuple[bool, ...]
+    resumed_from_epoch: int
+
+
+def library_versions() -> dict[str, str]:
+    out = {}
+    for name in LIBRARIES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def device_description() -> str:
+    devices = jax.devices()
+    return f"{len(devices)} x {devices[0].platform}:{devices[0].device_kind}"
+
+
+def peak_memory() -> int | None:
+    stats = jax.devices()[0].memory_stats() or {}
+    if "peak_bytes_in_use" in stats:
+        return int(stats["peak_bytes_in_use"])
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024  # Linux: KiB
+
+
+def seed_keys(seeds: tuple[int, ...]) -> jax.Array:
+    return jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+
+
+# -- the history of records, saved atomically next to the checkpoints --------------------------
+def _save_history(directory: pathlib.Path, records: dict[str, np.ndarray], wall: np.ndarray):
+    directory.mkdir(parents=True, exist_ok=True)
+    tmp = directory / (HISTORY_FILE + ".tmp.npz")
+    np.savez(tmp, _epoch_wall=wall, **records)
+    os.replace(tmp, directory / HISTORY_FILE)  # atomic: a crash leaves the old file or the new
+
+
+def _load_history(directory: pathlib.Path, n_epochs: int):
+    """Records of the first `n_epochs` epochs, or None when the file holds fewer."""
+    path = directory / HISTORY_FILE
+    if not path.exists():
+        return None
+    with np.load(path) as f:
+        wall = f["_epoch_wall"]
+        if wall.shape[0] < n_epochs:
+            return None
+        records = {k: f[k][:, :n_epochs] for k in f.files if k != "_epoch_wall"}
+    return records, wall[:n_epochs]
+
+
+def _resume(directory: pathlib.Path, fresh_state):
+    """(state, records, epoch_wall, epochs done) from the latest checkpoint, or a fresh start."""
+    from curious_bench.baselines import checkpoint
+
+    if checkpoint.latest_step(directory) is not None:
+        state, _ = checkpoint.restore(directory, fresh_state)
+        done = int(np.asarray(state.epoch).reshape(-1)[0])
+        history = _load_history(directory, done)
+        if history is not None:
+            return state, history[0], history[1], done
+    if directory.exists():  # checkpoints without their records: start this cell afresh
+        shutil.rmtree(directory)
+    return fresh_state, {}, np.zeros((0,)), 0
+
+
+def _append(records: dict, new: dict) -> dict:
+    new = {k: np.asarray(v) for k, v in jax.device_get(new).items()}
+    if not records:
+        return new
+    return {k: np.concatenate([records[k], new[k]], axis=1) for k in new}
+
+
+class _Programs:
+    """One compiled `vmap(trainer.run(., n))` per chunk length n, compile time accounted."""
+
+    def __init__(self, trainer: train.Trainer):
+        self.trainer, self.compiled, self.compile_time = trainer, {}, 0.0
+
+    def __call__(self, state, n: int):
+        if n not in self.compiled:
+            start = time.perf_counter()
+            fn = jax.jit(jax.vmap(lambda s: self.trainer.run(s, n)))
+            self.compiled[n] = fn.lower(state).compile()
+            self.compile_time += time.perf_counter() - start
+        return self.compiled[n](state)
+
+
+def _progress(console: Console | None) -> Progress:
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("epochs  success {task.fields[success]}"), TimeElapsedColumn(),
+                    TextColumn("ETA"), TimeRemainingColumn(), console=console)
+
+
+def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK_EPOCHS,
+             show_progress: bool = True) -> CellResult:
+    """Train one cell (all its seeds in one vmapped program), resuming from its checkpoint."""
+    from curious_bench.baselines import checkpoint
+
+    if chunk_epochs < 1:
+        raise ValueError(f"chunk_epochs must be >= 1, got {chunk_epochs}")
+    env = tasks.make(cell.task_id)
+    trainer = train.make_train(env, cell.train, agents.get(cell.agent_name))
+    cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
+    start = time.perf_counter()
+    init = jax.jit(jax.vmap(trainer.init)).lower(seed_keys(cell.seeds)).compile()
+    programs = _Programs(trainer)
+    programs.compile_time = time.perf_counter() - start
+    state, records, wall, done = _resume(directory, init(seed_keys(cell.seeds)))
+    resumed_from, prior_wall = done, float(wall[-1]) if wall.size else 0.0
+    total = cell.train.n_epochs
+    with _progress(Console(stderr=True)) if show_progress else _NoProgress() as bar:
+        task = bar.add_task(f"{cell.task_id} {cell.agent_name} x{len(cell.seeds)}", total=total,
+                            completed=done, success="-")
+        while done < total:
+            n = min(chunk_epochs, total - done)
+            state, new = programs(state, n)
+            jax.block_until_ready(state)
+            records = _append(records, new)
+            elapsed = prior_wall + time.perf_counter() - start
+            wall = np.concatenate([wall, np.full((n,), elapsed)])
+            done += n
+            _save_history(directory, records, wall)  # records first: a checkpoint implies them
+            checkpoint.save(directory, state, {"cell_id": cid, "epoch": done, "wall": elapsed})
+            success = float(np.nanmean(records["eval_success_mean"][:, -1]))
+            bar.update(task, completed=done, success=f"{success:.2f}")
+    return CellResult(
+        cell=cell, cell_id=cid, trial_ids=tuple(trial_id(cell, s) for s in cell.seeds),
+        records=records, epoch_wall=wall, wall_time=prior_wall + time.perf_counter() - start,
+        compile_time=programs.compile_time, env_steps=int(records["env_steps"][0, -1]),
+        peak_memory=peak_memory(), versions=library_versions(), device=device_description(),
+        module_names=tuple(m.name for m in env.config.modules),
+        achievable=tuple(bool(a) for a in np.asarray(env.modules.achievable)),
+        resumed_from_epoch=resumed_from)
+
+
+class _NoProgress:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def add_task(self, *args, **kwargs):
+        return 0
+
+    def update(self, *args, **kwargs):
+        pass
+
+
+# -- the driver ---------------------------------------------------------------------------------
+def trial_rows(cell: CellSpec) -> list[dict]:
+    """Store rows with a cell's trial metadata (status is set by the store)."""
+    import json
+
+    return [dict(trial_id=trial_id(cell, s), cell_id=cell_id(cell), protocol=cell.protocol,
+                 protocol_version=cell.protocol_version, task=cell.task_id,
+                 agent=cell.agent_name, seed=s, n_epochs=cell.train.n_epochs,
+                 config_json=json.dumps(resolved_config(cell, s), sort_keys=True))
+            for s in cell.seeds]
+
+
+def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
+    """(trial rows, epoch rows) for the store from one cell's result."""
+    import json
+
+    shared = dict(versions_json=json.dumps(result.versions), device=result.device,
+                  module_names_json=json.dumps(list(result.module_names)),
+                  achievable_json=json.dumps(list(result.achievable)),
+                  wall_time=result.wall_time, compile_time=result.compile_time,
+                  env_steps=result.env_steps, peak_memory=result.peak_memory)
+    trials = [{**row, **shared} for row in trial_rows(result.cell)]
+    rec = result.records
+    scalars = [k for k, v in rec.items() if v.ndim == 2 and k not in COUNTERS]
+    epochs = []
+    for i, tid in enumerate(result.trial_ids):
+        for e in range(rec["epoch"].shape[1]):
+            row = dict(trial_id=tid, epoch=int(rec["epoch"][i, e]),
+                       env_steps=int(rec["env_steps"][i, e]),
+                       wall_time=float(result.epoch_wall[e]),
+                       success_mean=float(rec["eval_success_mean"][i, e]),
+                       metrics_json=json.dumps({k: float(rec[k][i, e]) for k in scalars}))
+            for key, column in MODULE_RECORDS.items():
+                row[column] = to_json(rec[key][i, e]) if key in rec else None
+            epochs.append(row)
+    return trials, epochs
+
+
+def pending(cells: Iterable[CellSpec], store: Store) -> list[CellSpec]:
+    """Cells with at least one trial not finished in the store."""
+    out = []
+    for cell in cells:
+        ids = {trial_id(cell, s) for s in cell.seeds}
+        if store.finished(ids) != ids:
+            out.append(cell)
+    return out
+
+
+def run_cells(cells: Iterable[CellSpec], store: Store, work_dir: str | os.PathLike,
+              executor: Executor | None = None, *, chunk_epochs: int = DEFAULT_CHUNK_EPOCHS,
+              console: Console | None = None) -> list[CellResult]:
+    """Run the cells not yet finished in `store` and write each result as it arrives."""
+    console = console or Console(stderr=True)
+    cells = list(cells)
+    todo = pending(cells, store)
+    console.print(f"{len(cells) - len(todo)} of {len(cells)} cells already finished; "
+                  f"running {len(todo)}")
+    store.mark_running(row for cell in todo for row in trial_rows(cell))
+    fn = functools.partial(run_cell, work_dir=str(work_dir), chunk_epochs=chunk_epochs)
+    results = []
+    for result in (executor or LocalExecutor()).map(fn, todo):
+        store.write_finished(*result_rows(result))
+        console.print(f"finished {result.cell.task_id} {result.cell.agent_name} "
+                      f"({len(result.trial_ids)} seeds, {result.wall_time:.1f} s, "
+                      f"compile {result.compile_time:.1f} s)")
+        results.append(result)
+    return results
