@@ -1,0 +1,294 @@
+"""The scaling study: results and cost against the number of modules (SPEC §3, issue 6).
+
+Two series of registered tasks, each point one task id:
+  distractors  ModularFetch-4M-v1 and ModularFetch-4M{d}D-v1: the 4 achievable modules plus d
+               distractor modules (4 + d modules, up to 16)
+  achievable   ModularFetch-{n}A-v1: n achievable modules from 1-3 cubes (up to 13)
+
+Studies (versioned data, like protocols; their cells are stored under protocol `scaling-<name>`):
+  smoke    the pure-JAX stand-in (PointPush-Standin-1A/2A-v1, PointPush-Standin-v1 = 2A + 1
+           distractor) with 1-3 modules and the smoke budget: exercises the pipeline in tests and
+           CI, says nothing about the Fetch tasks
+  reduced  the default, sized for a small CPU: both Fetch series to 10 modules, 3 seeds, the
+           `quick` budget
+  full     both series to their ends (16 and 13 modules), 10 seeds, the paper's budget
+
+`run(study, store, work_dir, executor)` runs the cells not yet finished (any executor: local or
+Ray); `tables(study, store)` and `write_outputs` turn the store's records into the results table
+(final achievable success and AUC per agent, 95 % CIs over seeds, one-tailed Mann-Whitney marks
+against the baseline agent at alpha 0.01), the cost table (training env steps/s, compile time,
+peak memory) and their figures.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import pathlib
+
+import numpy as np
+
+from curious_bench import stats
+from curious_bench.baselines.train import TrainConfig
+from curious_bench.protocol import BUDGETS, CellSpec
+from curious_bench.store import Store, Trial
+
+DISTRACTORS, ACHIEVABLE = "distractors", "achievable"
+BASELINE = "muvfa-random"
+
+
+@dataclasses.dataclass(frozen=True)
+class Point:
+    """One point of a series: a registered task with `n_modules` modules."""
+
+    series: str
+    n_modules: int
+    task_id: str
+
+
+def distractor_point(d: int) -> Point:
+    return Point(DISTRACTORS, 4 + d, "ModularFetch-4M-v1" if d == 0 else f"ModularFetch-4M{d}D-v1")
+
+
+def achievable_point(n: int) -> Point:
+    return Point(ACHIEVABLE, n, f"ModularFetch-{n}A-v1")
+
+
+@dataclasses.dataclass(frozen=True)
+class Study:
+    name: str
+    version: int
+    description: str
+    points: tuple[Point, ...]
+    agents: tuple[str, ...]
+    seeds: tuple[int, ...]
+    train: TrainConfig
+    baseline: str = BASELINE
+
+    @property
+    def protocol(self) -> str:
+        return f"scaling-{self.name}"
+
+    def cells(self) -> list[CellSpec]:
+        """One cell per distinct (task, agent): a task in both series runs once."""
+        task_ids = dict.fromkeys(p.task_id for p in self.points)
+        return [CellSpec(t, a, self.seeds, self.train, self.protocol, self.version)
+                for t in task_ids for a in self.agents]
+
+
+SMOKE_POINTS = (Point(DISTRACTORS, 2, "PointPush-Standin-2A-v1"),
+                Point(DISTRACTORS, 3, "PointPush-Standin-v1"),
+                Point(ACHIEVABLE, 1, "PointPush-Standin-1A-v1"),
+                Point(ACHIEVABLE, 2, "PointPush-Standin-2A-v1"))
+COMPARED = ("curious", BASELINE)
+
+
+def _studies() -> dict[str, Study]:
+    return {
+        "smoke": Study("smoke", 1, "stand-in, 1-3 modules, smoke budget (tests/CI only)",
+                       SMOKE_POINTS, COMPARED, (0, 1), BUDGETS["smoke"]),
+        "reduced": Study("reduced", 1, "Fetch series to 10 modules, 3 seeds, quick budget (CPU)",
+                         tuple(distractor_point(d) for d in (0, 2, 4, 6))
+                         + tuple(achievable_point(n) for n in (1, 2, 4, 7, 10)),
+                         COMPARED, (0, 1, 2), BUDGETS["quick"]),
+        "full": Study("full", 1, "both series to 16 / 13 modules, 10 seeds, paper budget",
+                      tuple(distractor_point(d) for d in range(13))
+                      + tuple(achievable_point(n) for n in range(1, 14)),
+                      COMPARED, tuple(range(10)), BUDGETS["paper"]),
+    }
+
+
+def list_studies() -> list[str]:
+    return list(_studies())
+
+
+def get_study(name: str) -> Study:
+    studies = _studies()
+    if name not in studies:
+        raise ValueError(f"unknown scaling study {name!r}; studies: {', '.join(studies)}")
+    return studies[name]
+
+
+def run(study: Study, store: Store, work_dir: str, executor=None, **kwargs):
+    """Run the study's unfinished cells (`runner.run_cells`: skip finished, store as they come)."""
+    from curious_bench.runner import run_cells
+
+    return run_cells(study.cells(), store, work_dir, executor, **kwargs)
+
+
+# -- aggregation: the store's trials -> table rows (pure) ---------------------------------------
+def group_trials(study: Study, trials: list[Trial]) -> dict[tuple[str, str], list[Trial]]:
+    """(task, agent) -> its finished seeds' trials, for this study's cells only."""
+    wanted = {(c.task_id, c.agent_name) for c in study.cells()}
+    groups: dict[tuple[str, str], list[Trial]] = {}
+    for t in trials:
+        key = (t.meta["task"], t.meta["agent"])
+        if (key in wanted and int(t.meta["seed"]) in study.seeds
+                and int(t.meta["protocol_version"]) == study.version):
+            groups.setdefault(key, []).append(t)
+    return groups
+
+
+def final_and_auc(trials: list[Trial]) -> tuple[np.ndarray, np.ndarray]:
+    """Per seed: the last epoch's achievable success and the AUC of its curve."""
+    curves = [t.epochs["success_mean"] for t in trials]
+    return (np.asarray([c[-1] for c in curves]), np.asarray([stats.auc(c) for c in curves]))
+
+
+def _mark(x: np.ndarray, baseline: np.ndarray | None) -> str:
+    if baseline is None or not np.isfinite(x).any() or not np.isfinite(baseline).any():
+        return ""
+    return stats.significance(x, baseline)
+
+
+def result_rows(study: Study, trials: list[Trial]) -> list[dict]:
+    """One row per (series point, agent): final success and AUC with 95 % CIs and marks."""
+    groups, rows = group_trials(study, trials), []
+    for p in study.points:
+        base = groups.get((p.task_id, study.baseline))
+        base_final, base_auc = final_and_auc(base) if base else (None, None)
+        for agent in study.agents:
+            if (p.task_id, agent) not in groups:
+                continue
+            final, area = final_and_auc(groups[(p.task_id, agent)])
+            is_base = agent == study.baseline
+            (fm, fh), (am, ah) = stats.seed_ci(final), stats.seed_ci(area)
+            rows.append(dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
+                             seeds=final.size, final=float(fm), final_ci=float(fh),
+                             final_mark="" if is_base else _mark(final, base_final),
+                             auc=float(am), auc_ci=float(ah),
+                             auc_mark="" if is_base else _mark(area, base_auc)))
+    return rows
+
+
+def cost_rows(study: Study, trials: list[Trial]) -> list[dict]:
+    """One row per (series point, agent): cost of the cell (its seeds share one program)."""
+    groups, rows = group_trials(study, trials), []
+    for p in study.points:
+        for agent in study.agents:
+            cell = groups.get((p.task_id, agent))
+            if not cell:
+                continue
+            meta = cell[0].meta  # wall/compile time, steps and memory are the cell's
+            run_time = meta["wall_time"] - meta["compile_time"]  # all seeds, compile excluded
+            memory = meta["peak_memory"]
+            rows.append(dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
+                             seeds=len(cell),
+                             env_steps_per_s=meta["env_steps"] * len(cell) / run_time
+                             if run_time > 0 else float("nan"),
+                             compile_s=float(meta["compile_time"]),
+                             wall_s=float(meta["wall_time"]),
+                             peak_memory_mib=float("nan") if memory is None else memory / 2**20,
+                             device=meta["device"]))
+    return rows
+
+
+def tables(study: Study, store: Store) -> tuple[list[dict], list[dict]]:
+    """(result rows, cost rows) from the store's finished trials of the study's protocol."""
+    trials = store.trials(study.protocol)
+    return result_rows(study, trials), cost_rows(study, trials)
+
+
+# -- outputs: Markdown + CSV tables, figures ----------------------------------------------------
+RESULT_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "final", "final_ci",
+                  "final_mark", "auc", "auc_ci", "auc_mark")
+COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps_per_s", "compile_s",
+                "wall_s", "peak_memory_mib", "device")
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return "nan" if not np.isfinite(value) else f"{value:.3f}"
+    return str(value)
+
+
+def to_csv(rows: list[dict], columns: tuple[str, ...]) -> str:
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows({k: _fmt(r[k]) for k in columns} for r in rows)
+    return out.getvalue()
+
+
+def results_markdown(study: Study, rows: list[dict]) -> str:
+    """Final and AUC success as mean ± 95 % CI over seeds, with Mann-Whitney marks."""
+    head = ("| series | modules | task | agent | seeds | final success | AUC |\n"
+            "|---|---|---|---|---|---|---|\n")
+    body = "".join(
+        f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {r['seeds']} | "
+        f"{r['final']:.3f} ± {r['final_ci']:.3f} {r['final_mark']} | "
+        f"{r['auc']:.3f} ± {r['auc_ci']:.3f} {r['auc_mark']} |\n" for r in rows)
+    note = (f"\n± is the 95 % CI over seeds (1.96 standard errors). ▲ / ▼: better / worse than "
+            f"`{study.baseline}` on the same task, one-tailed Mann-Whitney U, alpha "
+            f"{stats.ALPHA}.\n")
+    return head + body + note
+
+
+def cost_markdown(rows: list[dict]) -> str:
+    head = ("| series | modules | task | agent | seeds | env steps/s | compile s | wall s | "
+            "peak memory MiB | device |\n|---|---|---|---|---|---|---|---|---|---|\n")
+    body = "".join(
+        f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {r['seeds']} | "
+        f"{r['env_steps_per_s']:.0f} | {r['compile_s']:.1f} | {r['wall_s']:.1f} | "
+        f"{_fmt(r['peak_memory_mib'])} | {r['device']} |\n" for r in rows)
+    note = ("\nenv steps/s: training env steps of all the cell's seeds (vmapped in one program) "
+            "per second of wall time after compilation, learner updates and evaluation included. "
+            "Peak memory: the device's peak where it reports one, else the process's peak RSS.\n")
+    return head + body + note
+
+
+def write_outputs(study: Study, store: Store, out_dir: str | pathlib.Path,
+                  command: str = "") -> list[pathlib.Path]:
+    """results.{md,csv}, cost.{md,csv}, results.png and cost.png in `out_dir`."""
+    from curious_bench import scaling_figures
+
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    results, cost = tables(study, store)
+    title = f"Scaling study `{study.name}` (v{study.version}): {study.description}"
+    source = f"\nRegenerate: `{command}`\n" if command else ""
+    files = {
+        "results.md": f"# {title}\n\n{results_markdown(study, results)}{source}",
+        "results.csv": to_csv(results, RESULT_COLUMNS),
+        "cost.md": f"# {title}: cost\n\n{cost_markdown(cost)}{source}",
+        "cost.csv": to_csv(cost, COST_COLUMNS),
+    }
+    for name, text in files.items():
+        (out / name).write_text(text)
+    paths = [out / name for name in files]
+    paths.append(scaling_figures.results_figure(study, results, out / "results.png"))
+    paths.append(scaling_figures.cost_figure(cost, out / "cost.png"))
+    return paths
+
+
+def make_executor(name: str, address: str | None, max_retries: int, num_cpus: float,
+                  num_gpus: float):
+    """The local executor, or a `RayExecutor` (address default "auto") with these resources."""
+    from curious_bench.executors import get_executor
+
+    if name != "ray":
+        return get_executor(name, address)
+    from curious_bench.ray_executor import RayExecutor
+
+    return RayExecutor(address or "auto", max_retries=max_retries, num_cpus=num_cpus,
+                       num_gpus=num_gpus)
+
+
+def main(study: str = "reduced", store: str | None = None, out: str | None = None,
+         work_dir: str = "runs", executor: str = "local", address: str | None = None,
+         max_retries: int = 2, num_cpus: float = 1, num_gpus: float = 0,
+         command: str = "") -> list[pathlib.Path]:
+    """Run a scaling study (skipping finished cells), then write its tables and figures.
+    Defaults: out = leaderboard/scaling/<study>/, store = <out>/records.sqlite."""
+    spec = get_study(study)
+    out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.name)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ex = make_executor(executor, address, max_retries, num_cpus, num_gpus)
+    try:
+        with Store(store or out_dir / "records.sqlite") as db:
+            run(spec, db, work_dir, ex)
+            return write_outputs(spec, db, out_dir, command)
+    finally:
+        getattr(ex, "close", lambda: None)()

@@ -1,0 +1,88 @@
+"""The Ray executor: a local head on 127.0.0.1 started inside the test run, the smoke scaling
+study through it (same table as the local executor, finished cells never redone), a task that
+fails once is retried, and the head is shut down. CI installs the `ray` extra: nothing skips."""
+
+import dataclasses
+import pathlib
+import sys
+
+import pytest
+import ray
+
+from curious_bench import scaling
+from curious_bench.executors import LocalExecutor
+from curious_bench.ray_executor import RayExecutor
+from curious_bench.store import Store
+
+# Workers cannot import this test module by name: ship its functions by value.
+ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+def fail_first_time(marker: str) -> str:
+    """Raises on the first call for `marker` (leaving the file behind), returns on later ones."""
+    path = pathlib.Path(marker)
+    if not path.exists():
+        path.write_text("failed once")
+        raise RuntimeError(f"first attempt for {path.name} fails")
+    return path.name
+
+
+@pytest.fixture(scope="module")
+def executor():
+    ex = RayExecutor("local", max_retries=1, num_cpus=1)
+    yield ex
+    ex.close()
+    assert not ray.is_initialized()  # the head this test started is gone
+
+
+def small_smoke_study() -> scaling.Study:
+    """The smoke study cut to 2 cells (Ray workers start slowly on 2 cores): 1 and 2 modules."""
+    smoke = scaling.get_study("smoke")
+    points = tuple(p for p in smoke.points if p.series == scaling.ACHIEVABLE)
+    return dataclasses.replace(smoke, points=points, agents=(scaling.BASELINE,))
+
+
+def metrics(store: Store) -> list[tuple]:
+    return store.con.execute("SELECT t.task, t.agent, t.seed, e.epoch, e.success_json, "
+                             "e.metrics_json FROM epochs e JOIN trials t USING (trial_id) "
+                             "ORDER BY 1, 2, 3, 4").fetchall()
+
+
+def test_head_listens_on_loopback_only(executor):
+    assert ray.get_runtime_context().gcs_address.startswith("127.0.0.1:")
+    assert {n["NodeManagerAddress"] for n in ray.nodes()} == {"127.0.0.1"}
+
+
+def test_smoke_study_on_ray_gives_the_local_table(executor, tmp_path):
+    study = small_smoke_study()
+    with Store(tmp_path / "local.sqlite") as local, Store(tmp_path / "ray.sqlite") as remote:
+        scaling.run(study, local, str(tmp_path / "work_local"), LocalExecutor())
+        done = scaling.run(study, remote, str(tmp_path / "work_ray"), executor)
+        assert len(done) == len(study.cells()) == 2
+        local_rows, _ = scaling.tables(study, local)
+        ray_rows, ray_cost = scaling.tables(study, remote)
+        assert [r["n_modules"] for r in ray_rows] == [1, 2]
+        assert scaling.results_markdown(study, ray_rows) == scaling.results_markdown(study,
+                                                                                   local_rows)
+        assert scaling.to_csv(ray_rows, scaling.RESULT_COLUMNS) == scaling.to_csv(
+            local_rows, scaling.RESULT_COLUMNS)
+        assert metrics(remote) == metrics(local) and len(metrics(local)) > 0
+        assert all(r["env_steps_per_s"] > 0 and r["compile_s"] > 0 for r in ray_cost)
+        assert scaling.run(study, remote, str(tmp_path / "work_ray"), executor) == []
+        paths = scaling.write_outputs(study, remote, tmp_path / "out")
+        assert all(p.stat().st_size > 0 for p in paths)
+
+
+def test_a_failed_task_is_retried(executor, tmp_path):
+    markers = [str(tmp_path / f"m{i}") for i in range(2)]
+    assert sorted(executor.map(fail_first_time, markers)) == ["m0", "m1"]
+    no_retry = RayExecutor("local", max_retries=0)  # joins the running cluster
+    with pytest.raises(RuntimeError, match="first attempt for m2 fails"):
+        list(no_retry.map(fail_first_time, [str(tmp_path / "m2")]))
+
+
+def test_bad_arguments_are_value_errors():
+    with pytest.raises(ValueError, match="max_retries"):
+        RayExecutor("local", max_retries=-1)
+    with pytest.raises(ValueError, match="address"):
+        RayExecutor("")
