@@ -129,16 +129,38 @@ def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "leaderboard",
         print(path)
 
 
-def scaling(executor: Literal["local", "ray"] = "local", address: str | None = None) -> None:
-    """The scaling study (modules added as distractors or as achievable modules).
+def scaling(study: str = "reduced", store: str | None = None, out: str | None = None,
+            work_dir: str = DEFAULT_WORK_DIR, executor: Literal["local", "ray"] = "local",
+            address: str | None = None, max_retries: int = 2, num_cpus: float = 1,
+            num_gpus: float = 0) -> None:
+    """The scaling study: results and cost against the number of modules, in two series
+    (4 achievable modules + distractors; achievable modules from more cubes). Finished cells
+    in the store are skipped; then the tables and figures are (re)written.
 
     Args:
-        executor: local or ray.
-        address: the Ray cluster's address (with --executor ray).
+        study: smoke (stand-in task, tests/CI only), reduced (this CPU) or full (paper budget).
+        store: the SQLite results store (default: OUT/records.sqlite).
+        out: the output directory (default: leaderboard/scaling/<study>/).
+        work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/ (on a cluster: a path
+            every node can reach, so a retried cell resumes).
+        executor: local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]').
+        address: the Ray cluster: auto (this machine joined it), HOST:PORT, or local.
+        max_retries: with ray: retries of a cell whose task raised or whose worker died.
+        num_cpus: with ray: CPUs each cell reserves (XLA itself uses every core of its node).
+        num_gpus: with ray: GPUs each cell reserves (a fraction shares a card).
     """
-    from curious_bench import scaling as study
+    from curious_bench import scaling as scaling_study
 
-    study.main(executor=executor, address=address)
+    spec = scaling_study.get_study(study)  # unknown study: one-line ValueError
+    out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.name)
+    _check_dir_writable(out_dir, "the output directory")
+    _check_dir_writable(pathlib.Path(work_dir), "the work directory")
+    enable_compile_cache()
+    paths = scaling_study.main(study, store, str(out_dir), work_dir, executor, address,
+                               max_retries, num_cpus, num_gpus,
+                               command=f"curious-bench scaling --study {study}")
+    for path in paths:
+        print(path)
 
 
 def list_() -> None:

@@ -25,12 +25,11 @@ its workers on a trusted network (or behind a firewall/VPN) and never expose the
 from __future__ import annotations
 
 import os
-import pathlib
 import sys
 from typing import Any, Callable, Iterable, Iterator
 
 INSTALL_HINT = "the Ray executor needs Ray: pip install 'curious-bench[ray]'"
-CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"  # as tests/conftest.py and the CLI
+CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"  # forwarded to workers (see cli.enable_compile_cache)
 
 
 def import_ray():
@@ -42,18 +41,11 @@ def import_ray():
     return ray
 
 
-def enable_compile_cache() -> None:
-    """Turn on JAX's persistent compile cache in this process (a worker compiles each cell's
-    program once per node, not once per retry or per rerun)."""
-    import jax
-
-    default = pathlib.Path.home() / ".cache" / "curious_bench" / "jax"
-    jax.config.update("jax_compilation_cache_dir", os.environ.get(CACHE_ENV, str(default)))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-
-
 def call_in_worker(fn: Callable[[Any], Any], item: Any) -> Any:
-    """What each Ray task runs: enable the compile cache, then `fn(item)`."""
+    """What each Ray task runs: enable JAX's persistent compile cache (as the CLI does, so a
+    node compiles each cell's program once, not once per retry or rerun), then `fn(item)`."""
+    from curious_bench.cli import enable_compile_cache
+
     enable_compile_cache()
     return fn(item)
 

@@ -1,0 +1,73 @@
+"""The scaling study's definitions and its tables, on synthetic store trials (no compile: the
+run itself is exercised end to end, locally and on Ray, in tests/test_ray.py)."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from curious_bench import scaling, stats, tasks
+from curious_bench.cli import main as cli_main
+from curious_bench.store import Trial
+
+
+@pytest.mark.parametrize("name", scaling.list_studies())
+def test_every_point_has_the_number_of_modules_it_claims(name):
+    study = scaling.get_study(name)
+    for p in study.points:
+        assert len(tasks.task_config(p.task_id).modules) == p.n_modules, p
+    assert len(study.cells()) == len({p.task_id for p in study.points}) * len(study.agents)
+
+
+def test_fetch_studies_reach_ten_modules_in_both_series_and_full_goes_to_the_end():
+    for name, top in (("reduced", (10, 10)), ("full", (16, 13))):
+        study = scaling.get_study(name)
+        for series, most in zip((scaling.DISTRACTORS, scaling.ACHIEVABLE), top):
+            counts = [p.n_modules for p in study.points if p.series == series]
+            assert max(counts) == most and all(p.task_id.startswith("ModularFetch-")
+                                               for p in study.points)
+    assert {p.n_modules for p in scaling.get_study("full").points} == set(range(1, 17))
+
+
+def fake_trial(study, task, agent, seed, curve, wall=10.0, compile_time=4.0, steps=1000):
+    meta = dict(task=task, agent=agent, seed=seed, protocol=study.protocol,
+                protocol_version=study.version, wall_time=wall, compile_time=compile_time,
+                env_steps=steps, peak_memory=2**20 * 64, device="1 x cpu:cpu",
+                config_json=json.dumps({}))
+    curve = np.asarray(curve, float)
+    return Trial(meta, {"success_mean": curve, "epoch": np.arange(1.0, curve.size + 1)})
+
+
+def test_tables_give_means_cis_marks_and_cost():
+    study = dataclasses.replace(scaling.get_study("smoke"), seeds=tuple(range(6)))
+    point = study.points[0]
+    rng = np.random.default_rng(0)
+    strong = [rng.uniform(0.7, 0.9, 3) for _ in study.seeds]
+    weak = [rng.uniform(0.0, 0.2, 3) for _ in study.seeds]
+    trials = ([fake_trial(study, point.task_id, "curious", s, c) for s, c in enumerate(strong)]
+              + [fake_trial(study, point.task_id, scaling.BASELINE, s, c)
+                 for s, c in enumerate(weak)]
+              + [fake_trial(study, "PointPush-Standin-1A-v1", "curious", 99, [1.0])])  # not a seed
+    rows = scaling.result_rows(study, trials)
+    # The 2-module stand-in is a point of both series: the same cells appear in each.
+    assert [(r["series"], r["agent"], r["n_modules"]) for r in rows] == [
+        (series, agent, 2) for series in (scaling.DISTRACTORS, scaling.ACHIEVABLE)
+        for agent in ("curious", scaling.BASELINE)]
+    finals = np.asarray([c[-1] for c in strong])
+    mean, half = stats.seed_ci(finals)
+    assert rows[0]["final"] == pytest.approx(mean) and rows[0]["final_ci"] == pytest.approx(half)
+    assert rows[0]["auc"] == pytest.approx(np.mean([stats.auc(c) for c in strong]))
+    assert rows[0]["final_mark"] == rows[0]["auc_mark"] == "▲"  # 6 vs 6 seeds, all above
+    assert rows[1]["final_mark"] == ""  # the baseline is not compared with itself
+    cost = scaling.cost_rows(study, trials)
+    assert cost[0]["env_steps_per_s"] == pytest.approx(1000 * 6 / (10.0 - 4.0))
+    assert cost[0]["peak_memory_mib"] == pytest.approx(64)
+    md = scaling.results_markdown(study, rows)
+    assert "▲" in md and point.task_id in md
+    assert scaling.to_csv(rows, scaling.RESULT_COLUMNS).count("\n") == 1 + len(rows)
+
+
+def test_unknown_study_is_a_one_line_error(capsys):
+    assert cli_main(["scaling", "--study", "nope"]) == 2
+    assert "unknown scaling study 'nope'" in capsys.readouterr().err
