@@ -1,0 +1,279 @@
+"""CURIOUS's modular parts on the stand-in task: the learning-progress selector against a numpy
+reference (queues, windows, the eps mixture, the uniform fallback, masks), the interest-replay
+minibatch split, self-evaluation rollouts, and every registered agent end to end under
+jit(vmap) with its developmental records."""
+
+import collections
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from curious_bench.baselines import agents, ddpg, example_competence, replay, standin
+from curious_bench.baselines import selectors as sel
+from curious_bench.baselines import train as tr
+
+SMALL = ddpg.DDPGConfig(hidden=(16, 16))  # end-to-end plumbing tests need no real learning
+
+
+@pytest.fixture(scope="module")
+def env():
+    return standin.PointPushStandin(standin.StandinConfig(episode_length=10))
+
+
+# ---- learning-progress selector against a numpy reference ----------------------------------
+
+def _reference(queue: collections.deque, window: int) -> tuple[float, float]:
+    """SPEC section 2, literally: w = min(size // 2, l) on the newest 2l results."""
+    q = list(queue)
+    w = min(len(q) // 2, window)
+    if w == 0:
+        return 0.0, 0.0
+    newest, before = np.mean(q[-w:]), np.mean(q[-2 * w:-w])
+    return newest, abs(newest - before)
+
+
+def test_queues_match_reference_through_wraps_windows_and_masks():
+    window, n_modules = 4, 3
+    selector = sel.learning_progress(window, eps=0.4)
+    update = jax.jit(selector.update)
+    state = selector.init(n_modules)
+    refs = [collections.deque(maxlen=2 * window) for _ in range(n_modules)]
+    rng = np.random.default_rng(0)
+    sizes_seen = set()
+    for _ in range(40):  # ~40 * 5 * 0.7 / 3 ≈ 47 results per module: wraps 2l = 8 many times
+        module = rng.integers(0, n_modules, 5)
+        success = rng.integers(0, 2, 5).astype(np.float32)
+        mask = rng.random(5) < 0.7
+        state = update(state, jnp.asarray(module), jnp.asarray(success), jnp.asarray(mask))
+        for m, s, keep in zip(module, success, mask):
+            if keep:
+                refs[m].append(s)
+        diag = selector.diagnostics(state)
+        for m in range(n_modules):
+            sizes_seen.add(len(refs[m]))
+            c, lp = _reference(refs[m], window)
+            assert float(diag["competence"][m]) == pytest.approx(c, abs=1e-6)
+            assert float(diag["lp"][m]) == pytest.approx(lp, abs=1e-6)
+    assert sizes_seen >= set(range(2 * window + 1))  # every window size 0..l was exercised
+    assert int(state.count.sum()) > 3 * 2 * window  # and the queues wrapped
+
+
+def test_queue_wraps_at_two_windows_keeping_the_newest():
+    selector = sel.learning_progress(window=3)
+    state = selector.update(selector.init(1), jnp.zeros(8, jnp.int32), jnp.arange(8.0))
+    assert int(state.count[0]) == 8 and state.results.shape == (1, 6)
+    assert sorted(np.asarray(state.results[0]).tolist()) == [2, 3, 4, 5, 6, 7]  # 0, 1 dropped
+    diag = selector.diagnostics(state)  # newest 3: 5 6 7, the 3 before: 2 3 4
+    assert float(diag["competence"][0]) == pytest.approx(6.0)
+    assert float(diag["lp"][0]) == pytest.approx(3.0)
+
+
+def test_window_is_half_the_queue_until_full():
+    selector = sel.learning_progress(window=300)
+    state = selector.update(selector.init(1), jnp.zeros(5, jnp.int32),
+                            jnp.array([0.0, 0.0, 1.0, 1.0, 1.0]))
+    # size 5 -> w = 2: newest (1, 1), before (0, 1)
+    diag = selector.diagnostics(state)
+    assert float(diag["competence"][0]) == pytest.approx(1.0)
+    assert float(diag["lp"][0]) == pytest.approx(0.5)
+
+
+def _queues_with_lp(window=2):
+    """Module LPs 1, 0, 0.5 (w = 2): (0 0 1 1), (1 1 1 1), (0 1 1 1)."""
+    results = {0: [0, 0, 1, 1], 1: [1, 1, 1, 1], 2: [0, 1, 1, 1]}
+    module = jnp.array([m for m, r in results.items() for _ in r])
+    success = jnp.array([s for r in results.values() for s in r], jnp.float32)
+    return module, success
+
+
+def test_lp_probs_are_the_eps_mixture():
+    selector = sel.learning_progress(window=2, eps=0.4)
+    state = selector.update(selector.init(3), *_queues_with_lp())
+    np.testing.assert_allclose(selector.diagnostics(state)["lp"], [1.0, 0.0, 0.5])
+    expected = 0.4 / 3 + 0.6 * np.array([1.0, 0.0, 0.5]) / 1.5
+    np.testing.assert_allclose(selector.probs(state), expected, rtol=1e-6)
+    assert float(selector.probs(state).sum()) == pytest.approx(1.0)
+
+
+def test_lp_probs_uniform_while_every_lp_is_zero():
+    selector = sel.learning_progress(window=2, eps=0.4)
+    np.testing.assert_allclose(selector.probs(selector.init(4)), 0.25)
+    constant = selector.update(selector.init(4), jnp.array([0, 0, 0, 0, 1, 1]), jnp.ones(6))
+    assert float(selector.diagnostics(constant)["competence"][0]) == 1.0  # competent, no LP
+    np.testing.assert_allclose(selector.probs(constant), 0.25)
+
+
+def test_masked_out_results_are_ignored():
+    selector = sel.learning_progress(window=2)
+    state = selector.update(selector.init(3), *_queues_with_lp())
+    module, success = jnp.array([0, 1, 2, 2]), jnp.array([1.0, 0.0, 0.0, 1.0])
+    same = selector.update(state, module, success, jnp.zeros(4, bool))
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, state, same)))
+    one = selector.update(state, module, success, jnp.array([False, True, False, False]))
+    np.testing.assert_array_equal(one.count - state.count, [0, 1, 0])
+
+
+def test_uniform_tracks_competence_but_selects_uniformly():
+    lp, uniform = sel.learning_progress(window=2), sel.uniform(window=2)
+    lp_state = lp.update(lp.init(3), *_queues_with_lp())
+    uniform_state = uniform.update(uniform.init(3), *_queues_with_lp())
+    np.testing.assert_allclose(uniform.probs(uniform_state), 1 / 3)
+    for key in ("competence", "lp"):
+        np.testing.assert_array_equal(uniform.diagnostics(uniform_state)[key],
+                                      lp.diagnostics(lp_state)[key])
+
+
+def test_inverse_competence_example_selector():
+    selector = example_competence.InverseCompetence(window=2, eps=0.4).build()
+    state = selector.update(selector.init(3), *_queues_with_lp())  # competence 1, 1, 1
+    np.testing.assert_allclose(selector.probs(state), 1 / 3)  # fully competent: uniform
+    state = selector.update(state, jnp.array([1, 1]), jnp.array([0.0, 0.0]))  # C = 1, 0, 1
+    np.testing.assert_allclose(selector.probs(state), [0.4 / 3, 0.4 / 3 + 0.6, 0.4 / 3],
+                               rtol=1e-6)
+
+
+def test_selector_configs_reject_bad_values():
+    with pytest.raises(ValueError, match="window"):
+        sel.LearningProgress(window=0)
+    with pytest.raises(ValueError, match="eps"):
+        sel.LearningProgress(eps=1.5)
+    with pytest.raises(ValueError, match="InverseCompetence"):
+        example_competence.InverseCompetence(eps=-0.1)
+
+
+# ---- interest-replay minibatch split -------------------------------------------------------
+
+@pytest.mark.parametrize("probs, n, counts", [
+    ([0.5, 0.3, 0.2], 7, [4, 2, 1]),  # floors 3 2 1, leftover 1 -> largest remainder (0.5)
+    ([0.1, 0.2, 0.7], 10, [1, 2, 7]),  # exact: no leftover
+    ([1 / 3, 1 / 3, 1 / 3], 4, [2, 1, 1]),  # tie on remainders: lower id first
+    ([0.05, 0.05, 0.9], 8, [1, 0, 7]),  # floors 0 0 7, remainders .4 .4 .2: tie -> module 0
+])
+def test_minibatch_split_known_answer(probs, n, counts):
+    ids = np.asarray(sel.minibatch_split(jnp.asarray(probs), n))
+    assert ids.shape == (n,) and np.all(np.diff(ids) >= 0)
+    np.testing.assert_array_equal(np.bincount(ids, minlength=len(probs)), counts)
+
+
+def test_minibatch_split_of_eps_mixture_sums_to_n():
+    probs = sel.eps_mixture(jnp.array([0.3, 0.0, 0.0, 0.7, 0.1]), 0.4)
+    ids = np.asarray(jax.jit(sel.minibatch_split, static_argnums=1)(probs, 256))
+    counts = np.bincount(ids, minlength=5)
+    assert counts.sum() == 256
+    assert np.all(np.abs(counts - 256 * np.asarray(probs)) < 1.0)  # within one slot of n p
+    with pytest.raises(ValueError, match="minibatch size"):
+        sel.minibatch_split(probs, 0)
+
+
+def test_interest_replay_samples_each_module_from_its_moved_episodes(env):
+    learner = ddpg.init(jax.random.key(0), env.observation_size, env.num_modules,
+                        env.action_size, SMALL)
+    episodes, _ = tr.rollouts(env, learner, SMALL, jax.random.key(1),
+                              jnp.array([0, 0, 1, 1, 2, 2]), noisy=True)
+    buffer = replay.add(replay.init(8, 10, env.observation_size, env.num_modules), episodes)
+    moved = np.asarray(buffer.episodes.moved[:6])
+    assert moved[:, 0].all() and moved[:, 2].all()  # the gripper and the distractor always move
+    probs = jnp.array([0.5, 0.25, 0.25])
+    kwargs = tr.interest_sampler(probs, 64)
+    batch = replay.sample(buffer, jax.random.key(2), 64, env.compute_reward,
+                          episode_weights=replay.moved_weights(buffer), **kwargs)
+    module, episode = np.asarray(batch.module), np.asarray(batch.episode)
+    np.testing.assert_array_equal(np.bincount(module, minlength=3), [32, 16, 16])
+    assert np.all(episode < 6)
+    if moved[:, 1].any():  # Push's buffer is non-empty: its samples come from it only
+        assert np.all(moved[episode, module])
+    else:  # empty: its slots fall back to all stored episodes, still trained as Push
+        assert np.all(moved[episode[module != 1], module[module != 1]])
+    reward, _ = env.compute_reward(batch.module, buffer.episodes.outcomes[
+        batch.episode, batch.t + 1, batch.module], batch.next_goal, buffer.episodes.gripper[
+        batch.episode, batch.t + 1])
+    np.testing.assert_array_equal(batch.reward, reward)  # recomputed for the substituted module
+
+
+# ---- self-evaluation -----------------------------------------------------------------------
+
+def test_self_eval_share_and_uniform_modules():
+    selector = sel.learning_progress(window=2, eps=0.0)
+    state = selector.update(selector.init(3), jnp.array([0, 0, 0, 0]),
+                            jnp.array([0.0, 0.0, 1.0, 1.0]))  # LP only on module 0
+    modules, self_eval = jax.jit(tr.plan_rollouts, static_argnums=(0, 3, 4, 5))(
+        selector, state, jax.random.key(0), 20_000, 0.1, 3)
+    modules, self_eval = np.asarray(modules), np.asarray(self_eval)
+    assert abs(self_eval.mean() - 0.1) < 0.01  # 5 sigma at n = 20 000
+    assert np.all(modules[~self_eval] == 0)  # exploration follows the selector
+    np.testing.assert_allclose(np.bincount(modules[self_eval], minlength=3) / self_eval.sum(),
+                               1 / 3, atol=0.04)  # self-evaluation is uniform over modules
+
+
+def test_self_eval_rollouts_are_noise_free(env):
+    learner = ddpg.init(jax.random.key(0), env.observation_size, env.num_modules,
+                        env.action_size, SMALL)
+    modules, key = jnp.array([0, 1, 2, 0]), jax.random.key(3)
+    noisy = jnp.array([True, False, True, False])
+    run = jax.jit(lambda flags: tr.rollouts(env, learner, SMALL, key, modules, flags)[0].actions)
+    mixed = np.asarray(run(noisy))  # one program for all three: bitwise comparable
+    clean, explored = np.asarray(run(jnp.zeros(4, bool))), np.asarray(run(jnp.ones(4, bool)))
+    np.testing.assert_array_equal(mixed[~np.asarray(noisy)], clean[[1, 3]])
+    np.testing.assert_array_equal(mixed[np.asarray(noisy)], explored[[0, 2]])
+    assert not np.allclose(clean[0], explored[0])
+    static_clean = tr.rollouts(env, learner, SMALL, key, modules, noisy=False)[0].actions
+    np.testing.assert_allclose(clean, static_clean, atol=1e-5)  # as the external evaluation
+
+
+# ---- every registered agent end to end -----------------------------------------------------
+
+E2E = tr.TrainConfig(n_envs=8, n_epochs=2, cycles_per_epoch=2, n_updates=2, batch_size=16,
+                     buffer_episodes=64, n_eval=4)
+SEEDS = 2
+
+
+@pytest.mark.parametrize("name", agents.list_agents())
+def test_registered_agent_runs_end_to_end(env, name):
+    agent = dataclasses.replace(agents.get(name), ddpg=SMALL)
+    state, records = jax.jit(jax.vmap(tr.make_train(env, E2E, agent)))(
+        jax.random.split(jax.random.key(0), SEEDS))
+    n = env.num_modules
+    for key in ("competence", "lp", "selector_probs", "eval_success"):
+        assert records[key].shape == (SEEDS, E2E.n_epochs, n), key
+    for key in ("competence", "lp", "selector_probs", "train_success", "self_eval_share",
+                "critic_loss", "actor_loss"):
+        assert np.all(np.isfinite(records[key])), key
+    achievable = np.asarray(env.modules.achievable)
+    assert np.all(np.isfinite(records["eval_success"][..., achievable]))  # per-module success
+    assert np.all(np.isnan(records["eval_success"][..., ~achievable]))  # distractor: not scored
+    np.testing.assert_allclose(records["selector_probs"].sum(-1), 1.0, rtol=1e-5)
+    # Self-evaluation episodes are stored and only they feed competence:
+    episodes = E2E.n_epochs * E2E.cycles_per_epoch * E2E.n_envs
+    assert np.all(np.asarray(state.buffer.size) == min(episodes, E2E.buffer_episodes))
+    self_evals = np.asarray(records["self_eval_share"]).sum(1) * E2E.cycles_per_epoch * E2E.n_envs
+    np.testing.assert_allclose(np.asarray(state.selector.count).sum(-1), self_evals, atol=1e-4)
+    if agent.self_eval_p == 0:
+        assert np.all(np.asarray(state.selector.count) == 0)
+
+
+# ---- developmental behaviour on Reach / Push / Distract -------------------------------------
+
+def test_curious_ignores_the_distractor_and_reach_lp_rises():
+    """A short CURIOUS run (2 fixed seeds; the window scaled to the budget, l = 10): the
+    distractor's LP is 0 throughout and its probability eps/N whenever any LP is positive,
+    while Reach, learned in this budget, gets the largest LP late in the run."""
+    env = standin.PointPushStandin(standin.StandinConfig(episode_length=25))
+    config = tr.TrainConfig(n_envs=16, n_epochs=15, cycles_per_epoch=5, n_updates=20,
+                            batch_size=64, buffer_episodes=400, n_eval=8)
+    agent = dataclasses.replace(agents.get("curious"), selector=sel.LearningProgress(window=10))
+    _, records = jax.jit(jax.vmap(tr.make_train(env, config, agent)))(
+        jax.random.split(jax.random.key(0), 2))
+    lp, probs = np.asarray(records["lp"]), np.asarray(records["selector_probs"])
+    reach, push, distract = 0, 1, 2
+    assert np.all(lp[..., distract] == 0.0)
+    any_lp = lp.sum(-1) > 0
+    assert any_lp.mean() > 0.5
+    np.testing.assert_allclose(probs[..., distract][any_lp], 0.4 / 3, rtol=1e-5)
+    np.testing.assert_allclose(probs[..., distract][~any_lp], 1 / 3, rtol=1e-5)
+    late = slice(-5, None)
+    assert np.all(lp[:, late, reach].mean(1) > 2 * lp[:, late, push].mean(1)), lp
+    assert np.all(records["eval_success"][:, late, reach].mean(1) >= 0.8)
+    assert np.all(records["competence"][:, -1, reach] >= 0.8)
