@@ -163,6 +163,18 @@ def result_rows(study: Study, trials: list[Trial]) -> list[dict]:
     return rows
 
 
+def steps_per_second(trials: list[Trial]) -> float:
+    """Training env steps/s of a cell (its seeds run in one program): the steps between its
+    first and last epoch over the wall time between them, so neither compilation nor an
+    interrupted earlier call counts. A one-epoch cell falls back to wall minus compile time."""
+    epochs, meta, n_seeds = trials[0].epochs, trials[0].meta, len(trials)
+    steps, wall = epochs.get("env_steps", ()), epochs.get("wall_time", ())
+    if len(steps) >= 2 and wall[-1] > wall[0]:
+        return float((steps[-1] - steps[0]) * n_seeds / (wall[-1] - wall[0]))
+    run_time = meta["wall_time"] - meta["compile_time"]
+    return float(meta["env_steps"] * n_seeds / run_time) if run_time > 0 else float("nan")
+
+
 def cost_rows(study: Study, trials: list[Trial]) -> list[dict]:
     """One row per (series point, agent): cost of the cell (its seeds share one program)."""
     groups, rows = group_trials(study, trials), []
@@ -172,12 +184,9 @@ def cost_rows(study: Study, trials: list[Trial]) -> list[dict]:
             if not cell:
                 continue
             meta = cell[0].meta  # wall/compile time, steps and memory are the cell's
-            run_time = meta["wall_time"] - meta["compile_time"]  # all seeds, compile excluded
             memory = meta["peak_memory"]
             rows.append(dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
-                             seeds=len(cell),
-                             env_steps_per_s=meta["env_steps"] * len(cell) / run_time
-                             if run_time > 0 else float("nan"),
+                             seeds=len(cell), env_steps_per_s=steps_per_second(cell),
                              compile_s=float(meta["compile_time"]),
                              wall_s=float(meta["wall_time"]),
                              peak_memory_mib=float("nan") if memory is None else memory / 2**20,
@@ -234,8 +243,12 @@ def cost_markdown(rows: list[dict]) -> str:
         f"{r['env_steps_per_s']:.0f} | {r['compile_s']:.1f} | {r['wall_s']:.1f} | "
         f"{_fmt(r['peak_memory_mib'])} | {r['device']} |\n" for r in rows)
     note = ("\nenv steps/s: training env steps of all the cell's seeds (vmapped in one program) "
-            "per second of wall time after compilation, learner updates and evaluation included. "
-            "Peak memory: the device's peak where it reports one, else the process's peak RSS.\n")
+            "per second of wall time from the first to the last epoch (compilation excluded; "
+            "learner updates, evaluation and checkpoints included). Compile s: this call's "
+            "compilation (short when JAX's persistent cache had the program). Peak memory: the "
+            "device's peak where it reports one, else the peak RSS of the process that ran the "
+            "cell since it started, so a cell run after others in one process reports at least "
+            "their peak.\n")
     return head + body + note
 
 

@@ -15,6 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 METRICS = (("final", "final success (achievable)"), ("auc", "AUC success (achievable)"))
 COSTS = (("env_steps_per_s", "training env steps / s"), ("compile_s", "compile time (s)"),
@@ -51,6 +52,7 @@ def results_figure(study, rows: list[dict], path: pathlib.Path) -> pathlib.Path:
                                     xytext=(0, 6), ha="center", color=bars[0].get_color())
             ax.set(xlabel="number of modules", ylabel=label, ylim=(-0.05, 1.05),
                    title=f"{name} series")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
     fig.suptitle(f"scaling study {study.name}: mean ± 95 % CI over seeds; "
@@ -69,6 +71,7 @@ def cost_figure(rows: list[dict], path: pathlib.Path) -> pathlib.Path:
                     ax.plot(x, [r[key] for r in picked], marker="o", ms=4,
                             label=f"{name}: {agent}")
         ax.set(xlabel="number of modules", ylabel=label)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("scaling study: cost per cell (all seeds in one program)", fontsize=9)

@@ -36,7 +36,9 @@ def fake_trial(study, task, agent, seed, curve, wall=10.0, compile_time=4.0, ste
                 env_steps=steps, peak_memory=2**20 * 64, device="1 x cpu:cpu",
                 config_json=json.dumps({}))
     curve = np.asarray(curve, float)
-    return Trial(meta, {"success_mean": curve, "epoch": np.arange(1.0, curve.size + 1)})
+    epochs = np.arange(1.0, curve.size + 1)
+    return Trial(meta, {"success_mean": curve, "epoch": epochs, "env_steps": steps * epochs,
+                        "wall_time": compile_time + (wall - compile_time) * epochs / curve.size})
 
 
 def test_tables_give_means_cis_marks_and_cost():
@@ -61,7 +63,8 @@ def test_tables_give_means_cis_marks_and_cost():
     assert rows[0]["final_mark"] == rows[0]["auc_mark"] == "▲"  # 6 vs 6 seeds, all above
     assert rows[1]["final_mark"] == ""  # the baseline is not compared with itself
     cost = scaling.cost_rows(study, trials)
-    assert cost[0]["env_steps_per_s"] == pytest.approx(1000 * 6 / (10.0 - 4.0))
+    # 3 epochs of 1000 steps per seed in (10 - 4) s after compiling: 2 epochs in 4 s, 6 seeds
+    assert cost[0]["env_steps_per_s"] == pytest.approx(2 * 1000 * 6 / 4.0)
     assert cost[0]["peak_memory_mib"] == pytest.approx(64)
     md = scaling.results_markdown(study, rows)
     assert "▲" in md and point.task_id in md
