@@ -64,8 +64,9 @@ def summarize(key: tuple[str, str, str], trials: list[Trial]) -> Row:
     finals, aucs = [_final(t) for t in trials], [_auc(t) for t in trials]
     first = trials[0]
     names = first.module_names
-    per_module = np.nanmean(np.stack([t.epochs["success"][-1] for t in trials]), axis=0)
-    modules = {names[m]: float(per_module[m]) for m in np.flatnonzero(first.achievable)}
+    achievable = np.flatnonzero(first.achievable)  # distractors are never evaluated (NaN)
+    per_module = np.mean(np.stack([t.epochs["success"][-1, achievable] for t in trials]), axis=0)
+    modules = {names[m]: float(v) for m, v in zip(achievable, per_module)}
     return Row(*key, seeds=len(trials), final=float(np.mean(finals)),
                final_ci=float(stats.seed_ci(finals)[1]), final_iqm=stats.iqm(finals),
                final_iqm_ci=stats.iqm_ci(finals), auc=float(np.mean(aucs)),

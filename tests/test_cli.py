@@ -1,0 +1,146 @@
+"""The curious-bench CLI: the smoke protocol end to end, kill-and-rerun, and bad inputs.
+
+One module fixture runs the smoke protocol in a subprocess, kills it once the first cell is in
+the store, and reruns it; every test then reads that one store (JAX's persistent compile cache,
+shared with the subprocess, makes reruns of this file fast).
+"""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from curious_bench import cli
+from curious_bench import protocol as proto
+from curious_bench.baselines import agents
+from curious_bench.store import Store
+
+SMOKE = proto.get_protocol("smoke")
+N_SEEDS = len(SMOKE.seeds)
+
+
+def _finished(store_path):
+    if not store_path.exists():
+        return {}
+    try:
+        con = sqlite3.connect(f"file:{store_path}?mode=ro", uri=True)
+        rows = con.execute("SELECT trial_id, wall_time FROM trials WHERE status = 'finished'")
+        out = dict(rows.fetchall())
+        con.close()
+        return out
+    except sqlite3.OperationalError:  # schema not created yet
+        return {}
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("smoke")
+    store, work = root / "results.sqlite", root / "work"
+    argv = ["run", "--protocol", "smoke", "--store", str(store), "--work-dir", str(work)]
+    child = subprocess.Popen([sys.executable, "-m", "curious_bench.cli", *argv],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 600
+    while len(_finished(store)) < N_SEEDS and child.poll() is None and time.time() < deadline:
+        time.sleep(0.5)
+    before = _finished(store)
+    killed = child.poll() is None
+    if killed:
+        os.kill(child.pid, signal.SIGKILL)
+    child.wait()
+    assert len(before) >= N_SEEDS, child.stderr.read().decode()[-2000:]
+    assert cli.main(argv) == 0
+    return dict(store=store, work=work, root=root, before=before, killed=killed)
+
+
+def test_kill_and_rerun_loses_nothing_and_duplicates_nothing(smoke_run):
+    after = _finished(smoke_run["store"])
+    assert smoke_run["killed"], "the run finished before it could be interrupted"
+    # Every trial finished before the kill is still there, untouched (skipped, not rerun).
+    for trial, wall in smoke_run["before"].items():
+        assert after[trial] == wall
+    expected = {proto.trial_id(c, s) for c in SMOKE.cells() for s in c.seeds}
+    assert set(after) == expected
+    with Store(smoke_run["store"], create=False) as s:
+        assert s.count("trials") == len(expected)
+        assert s.count("epochs") == len(expected) * SMOKE.train.n_epochs
+        dupes = s.con.execute("SELECT trial_id, epoch, COUNT(*) c FROM epochs "
+                              "GROUP BY trial_id, epoch HAVING c > 1").fetchall()
+        assert dupes == []
+    # A second rerun finds nothing to do and writes nothing.
+    argv = ["run", "--protocol", "smoke", "--store", str(smoke_run["store"]), "--work-dir",
+            str(smoke_run["work"])]
+    assert cli.main(argv) == 0
+    assert _finished(smoke_run["store"]) == after
+
+
+def test_smoke_end_to_end_leaderboard(smoke_run):
+    out = smoke_run["root"] / "board"
+    assert cli.main(["leaderboard", "--store", str(smoke_run["store"]), "--out-dir",
+                     str(out)]) == 0
+    md = (out / "leaderboard.md").read_text()
+    csv_text = (out / "leaderboard.csv").read_text()
+    html = (out / "leaderboard.html").read_text()
+    for agent in agents.list_agents():
+        assert f"| {agent} |" in md
+        assert f",{agent}," in csv_text
+        assert agent in html
+    assert "baseline" in md  # muvfa-random is marked as the baseline
+    figures = sorted((out / "figures").glob("*.png"))
+    assert len(figures) == 1 + len(agents.list_agents())  # curves + one per-module run each
+    for fig in figures:
+        assert f'src="figures/{fig.name}"' in html and fig.stat().st_size > 1000
+    records = (out / "records.csv").read_text().splitlines()
+    assert len(records) == 1 + len(agents.list_agents()) * N_SEEDS * SMOKE.train.n_epochs
+
+
+def test_list_shows_tasks_agents_protocols(capsys):
+    assert cli.main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in [proto.STANDIN_TASK, *agents.list_agents(), *proto.list_protocols()]:
+        assert name in out
+
+
+def _one_line_error(capsys, argv, message):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("curious-bench: error:"), err
+    assert message in err, err
+
+
+def test_bad_run_inputs(capsys, tmp_path):
+    store = ["--store", str(tmp_path / "r.sqlite"), "--work-dir", str(tmp_path / "w")]
+    _one_line_error(capsys, ["run", "--task", "Nope-v1", *store], "unknown task 'Nope-v1'")
+    _one_line_error(capsys, ["run", "--agent", "nope", *store], "unknown agent 'nope'")
+    _one_line_error(capsys, ["run", "--n-seeds", "0", *store], "zero seeds")
+    _one_line_error(capsys, ["run", "--batch-size", "1000", "--buffer-episodes", "4", *store],
+                    "batch_size (1000) is larger than the replay buffer")
+    assert not (tmp_path / "r.sqlite").exists()  # nothing was created for bad inputs
+
+
+def test_foreign_store_is_refused_and_untouched(capsys, tmp_path):
+    foreign = tmp_path / "mine.sqlite"
+    foreign.write_text("not a database\n")
+    _one_line_error(capsys, ["run", "--store", str(foreign), "--work-dir", str(tmp_path / "w")],
+                    "not a curious_bench results store")
+    _one_line_error(capsys, ["leaderboard", "--store", str(foreign), "--out-dir",
+                             str(tmp_path / "b")], "not a curious_bench results store")
+    assert foreign.read_text() == "not a database\n"
+
+
+def test_unwritable_output_directory(capsys, smoke_run, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    _one_line_error(capsys, ["leaderboard", "--store", str(smoke_run["store"]), "--out-dir",
+                             str(blocker / "board")], "cannot write to output directory")
+
+
+def test_console_script_exits_nonzero():
+    res = subprocess.run([sys.executable, "-m", "curious_bench.cli", "run", "--task", "Nope-v1"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [res.stderr.strip()]
+    assert "unknown task" in res.stderr

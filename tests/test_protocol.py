@@ -1,0 +1,70 @@
+"""Protocols as data and the identity of trials."""
+
+import dataclasses
+
+import pytest
+
+from curious_bench import protocol as proto
+from curious_bench.baselines import agents
+
+
+def test_every_protocol_runs_every_registered_agent():
+    for name in proto.list_protocols():
+        p = proto.get_protocol(name)
+        assert set(p.agents) == set(agents.list_agents())
+        assert len(p.cells()) == len(p.tasks) * len(p.agents)
+
+
+def test_paper_budget_is_spec_section_3():
+    p = proto.get_protocol("paper")
+    b = p.train
+    assert len(p.seeds) == 10
+    assert b.n_envs * b.cycles_per_epoch == 950  # 19 workers x 2 rollouts x 25 cycles
+    assert b.n_updates * b.cycles_per_epoch == 2500
+    assert (b.n_epochs, b.batch_size, b.n_eval) == (316, 256, 95)
+    assert b.buffer_episodes * 50 == 1_000_000
+
+
+def test_trial_ids_hash_the_resolved_config():
+    cell = proto.get_protocol("smoke").cells()[0]
+    ids = {proto.trial_id(cell, s) for s in cell.seeds}
+    assert len(ids) == len(cell.seeds)
+    assert proto.trial_id(cell, 0) == proto.trial_id(dataclasses.replace(cell), 0)  # stable
+    longer = dataclasses.replace(cell, train=dataclasses.replace(cell.train, n_epochs=3))
+    assert proto.trial_id(longer, 0) != proto.trial_id(cell, 0)
+    bumped = dataclasses.replace(cell, protocol_version=cell.protocol_version + 1)
+    assert proto.trial_id(bumped, 0) != proto.trial_id(cell, 0)
+    other = dataclasses.replace(cell, agent_name=next(a for a in agents.list_agents()
+                                                      if a != cell.agent_name))
+    assert proto.trial_id(other, 0) != proto.trial_id(cell, 0)
+    # A cell's id covers its seeds; a trial's id does not depend on its siblings.
+    fewer = dataclasses.replace(cell, seeds=(0,))
+    assert proto.cell_id(fewer) != proto.cell_id(cell)
+    assert proto.trial_id(fewer, 0) == proto.trial_id(cell, 0)
+    with pytest.raises(ValueError, match="not one of the cell's seeds"):
+        proto.trial_id(cell, 99)
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(task_id="Nope-v1"), "unknown task"),
+    (dict(agent_name="nope"), "unknown agent"),
+    (dict(seeds=()), "zero seeds"),
+    (dict(seeds=(1, 1)), "distinct"),
+])
+def test_bad_cells_are_refused(change, message):
+    cell = proto.get_protocol("smoke").cells()[0]
+    with pytest.raises(ValueError, match=message):
+        dataclasses.replace(cell, **change)
+
+
+def test_batch_must_fit_in_the_buffer():
+    cell = proto.get_protocol("smoke").cells()[0]
+    budget = dataclasses.replace(cell.train, batch_size=401, buffer_episodes=8)  # 8 x 50 = 400
+    with pytest.raises(ValueError, match="larger than the replay buffer"):
+        dataclasses.replace(cell, train=budget)
+    dataclasses.replace(cell, train=dataclasses.replace(budget, batch_size=400))
+
+
+def test_unknown_protocol():
+    with pytest.raises(ValueError, match="unknown protocol"):
+        proto.get_protocol("nope")
