@@ -71,7 +71,7 @@ def module_curves(trial: Trial, title: str, path: pathlib.Path):
         for m in range(values.shape[1]):
             if np.isfinite(values[:, m]).any():
                 ax.plot(epochs, values[:, m], label=names[m] if m < len(names) else f"m{m}")
-    axes[0].legend(fontsize=7)
+        ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
