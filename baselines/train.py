@@ -4,10 +4,14 @@
   trainer.init(key) -> TrainState
   trainer.run(state, n_epochs) -> (state, records)   # resumable: run(run(s, a), b) == run(s, a+b)
   trainer(key) -> (state, records)                   # init + config.n_epochs epochs
-built from nested `lax.scan`s: epochs -> cycles -> [collect n_envs episodes, store, update the
-normaliser, n_updates DDPG updates, Polyak] then a noise-free evaluation.
+built from nested `lax.scan`s: epochs -> cycles -> [collect n_envs episodes (each a noise-free
+self-evaluation with probability agent.self_eval_p, else an exploration rollout of a module from
+the selector), update the selector from the self-evaluations, store all episodes, update the
+normaliser, n_updates DDPG updates (split over module buffers with agent.interest_replay),
+Polyak] then a noise-free external evaluation, which never feeds the selector.
 `jax.jit(jax.vmap(trainer))(keys)` runs several seeds in one compile. `records` holds one entry
-per epoch (leading axis n_epochs).
+per epoch (leading axis n_epochs), among them the selector's `competence`, `lp` and
+`selector_probs` (each (N,) per epoch) and `self_eval_share`.
 """
 
 from __future__ import annotations
