@@ -81,6 +81,11 @@ def bind_loopback() -> None:
         constants.ENABLE_RAY_CLUSTER = False
 
 
+def is_loopback(address: str) -> bool:
+    """"local", or a head on this machine's loopback ("127.0.0.1:6379", "localhost:6379")."""
+    return address == "local" or address.rsplit(":", 1)[0] in ("127.0.0.1", "localhost")
+
+
 def check_loopback(ray) -> None:
     address = ray.get_runtime_context().gcs_address
     if not address.startswith("127.0.0.1:"):
@@ -102,7 +107,7 @@ class RayExecutor:
         if num_cpus < 0 or num_gpus < 0:
             raise ValueError(f"num_cpus and num_gpus must be >= 0, got {num_cpus}, {num_gpus}")
         kwargs = init_kwargs(address)
-        if address == "local":
+        if is_loopback(address):
             bind_loopback()  # before `ray` is imported
         self.ray = import_ray()
         self.address, self.max_retries = address, max_retries
@@ -112,7 +117,7 @@ class RayExecutor:
         self._owns_ray = not self.ray.is_initialized()
         if self._owns_ray:
             self.ray.init(**kwargs, log_to_driver=False)
-            if address == "local":
+            if is_loopback(address):
                 check_loopback(self.ray)
         self._task = self.ray.remote(call_in_worker).options(
             max_retries=max_retries, retry_exceptions=True, num_cpus=num_cpus,
