@@ -30,6 +30,7 @@ from typing import Any, Callable, Iterable, Iterator
 
 INSTALL_HINT = "the Ray executor needs Ray: pip install 'curious-bench[ray]'"
 CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"  # forwarded to workers (see cli.enable_compile_cache)
+LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"  # "0": Ray keeps a 127.0.0.1 node address
 
 
 def import_ray():
@@ -56,9 +57,6 @@ def worker_env(num_gpus: float) -> dict[str, str]:
     if 0 < num_gpus < 1:  # several cells share one card: no process may preallocate most of it
         env["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
     return env
-
-
-LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 
 
 def init_kwargs(address: str) -> dict[str, Any]:
@@ -116,6 +114,7 @@ class RayExecutor:
         self.runtime_env = dict(runtime_env or {}, **({"env_vars": env} if env else {}))
         self._owns_ray = not self.ray.is_initialized()
         if self._owns_ray:
+            # Whoever reaches a Ray cluster can run code on it: trusted networks only.
             self.ray.init(**kwargs, log_to_driver=False)
             if is_loopback(address):
                 check_loopback(self.ray)
@@ -126,12 +125,17 @@ class RayExecutor:
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         """Submit every item at once (Ray queues what the cluster cannot run yet); yield each
         result as soon as its task finishes. A task that still fails after its retries raises
-        here, after every result that arrived before it was yielded."""
+        here, after every result that arrived before it was yielded; the tasks still pending
+        are then cancelled (as when the caller stops iterating)."""
         fn_ref = self.ray.put(fn)
         pending = [self._task.remote(fn_ref, item) for item in items]
-        while pending:
-            done, pending = self.ray.wait(pending, num_returns=1)
-            yield self.ray.get(done[0])
+        try:
+            while pending:
+                done, pending = self.ray.wait(pending, num_returns=1)
+                yield self.ray.get(done[0])
+        finally:
+            for ref in pending:
+                self.ray.cancel(ref)
 
     def close(self) -> None:
         """Disconnect from the cluster if this executor connected (a cluster it joined stays)."""
