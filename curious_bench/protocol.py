@@ -28,8 +28,12 @@ STANDIN_TASK = "PointPush-Standin-v1"
 BUDGETS: dict[str, TrainConfig] = {
     "smoke": TrainConfig(n_envs=2, n_epochs=2, cycles_per_epoch=2, n_updates=2, batch_size=16,
                          buffer_episodes=8, n_eval=4),
-    "quick": TrainConfig(n_envs=4, n_epochs=10, cycles_per_epoch=5, n_updates=20,
+    # Sized on this 2-core CPU (see the README): 20 000 env steps and 2 000 updates per seed.
+    "quick": TrainConfig(n_envs=4, n_epochs=20, cycles_per_epoch=5, n_updates=20,
                          batch_size=128, buffer_episodes=1_000, n_eval=20),
+    # The reduced scaling study: 10 cells of 2 seeds with 10 000 env steps per seed.
+    "scaling-reduced": TrainConfig(n_envs=4, n_epochs=10, cycles_per_epoch=5, n_updates=20,
+                                   batch_size=128, buffer_episodes=1_000, n_eval=20),
     # SPEC §2/§3: 19 workers x 2 rollouts x 25 cycles = 950 episodes and 25 x 100 = 2 500
     # updates per epoch, 316 epochs, 95 evaluation rollouts, batch 256, 1e6 transitions.
     "paper": TrainConfig(n_envs=38, n_epochs=316, cycles_per_epoch=25, n_updates=100,

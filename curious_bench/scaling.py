@@ -9,8 +9,8 @@ Studies (versioned data, like protocols; their cells are stored under protocol `
   smoke    the pure-JAX stand-in (PointPush-Standin-1A/2A-v1, PointPush-Standin-v1 = 2A + 1
            distractor) with 1-3 modules and the smoke budget: exercises the pipeline in tests and
            CI, says nothing about the Fetch tasks
-  reduced  the default, sized for a small CPU: both Fetch series to 10 modules, 3 seeds, the
-           `quick` budget
+  reduced  the default, sized for a small CPU: both Fetch series at 1, 4 and 10 modules, 2 seeds,
+           the `scaling-reduced` budget
   full     both series to their ends (16 and 13 modules), 10 seeds, the paper's budget
 
 `run(study, store, work_dir, executor)` runs the cells not yet finished (any executor: local or
@@ -89,10 +89,11 @@ def _studies() -> dict[str, Study]:
     return {
         "smoke": Study("smoke", 1, "stand-in, 1-3 modules, smoke budget (tests/CI only)",
                        SMOKE_POINTS, COMPARED, (0, 1), BUDGETS["smoke"]),
-        "reduced": Study("reduced", 1, "Fetch series to 10 modules, 3 seeds, quick budget (CPU)",
-                         tuple(distractor_point(d) for d in (0, 2, 4, 6))
-                         + tuple(achievable_point(n) for n in (1, 2, 4, 7, 10)),
-                         COMPARED, (0, 1, 2), BUDGETS["quick"]),
+        "reduced": Study("reduced", 1, "Fetch series to 10 modules, 2 seeds, a 10-epoch budget "
+                         "(a CPU's half hour)",
+                         tuple(distractor_point(d) for d in (0, 6))
+                         + tuple(achievable_point(n) for n in (1, 4, 10)),
+                         COMPARED, (0, 1), BUDGETS["scaling-reduced"]),
         "full": Study("full", 1, "both series to 16 / 13 modules, 10 seeds, paper budget",
                       tuple(distractor_point(d) for d in range(13))
                       + tuple(achievable_point(n) for n in range(1, 14)),

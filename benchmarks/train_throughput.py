@@ -1,0 +1,157 @@
+"""Training throughput of the whole jitted program: env steps/s with learning included.
+
+    python benchmarks/train_throughput.py --out leaderboard/benchmarks/train_throughput.json
+
+For each `--seeds` count S it compiles `jit(vmap(trainer.run(state, 1 epoch)))` over S seeds and
+times it, then times three parts of the same epoch as separate jitted programs on the same state:
+
+  physics   the epoch's exploration rollouts (env steps + policy inference + exploration noise)
+  updates   the epoch's DDPG updates (HER sampling, losses, Adam, Polyak) on the filled buffer
+  eval      the epoch's noise-free evaluation rollouts
+
+`other` = full - physics - updates - eval (buffer writes, normaliser updates, selector, and the
+overlap XLA finds when the parts are fused into one program; it can be negative). Compile time is
+the trace + compile of the one-epoch program, with the persistent cache off.
+
+The default budget is the paper's ratio (SPEC section 2): per cycle 19 workers x 2 rollouts = 38
+episodes (1 900 env steps) and 100 DDPG updates at batch 256, i.e. 2 500 updates per 950
+episodes; we use 2 cycles per epoch so a measurement takes seconds. Env steps/s counts training
+env steps only (evaluation episodes are not counted, as in the paper's 15 M), divided by the
+full epoch's wall time. The original code ran about 11 env steps/s per CPU core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib.metadata
+import json
+import os
+import pathlib
+import platform
+import statistics
+import time
+
+import jax
+
+from curious_bench import tasks
+from curious_bench.baselines import agents
+from curious_bench.baselines import train as tr
+
+ORIGINAL_STEPS_PER_CORE = 11.0
+VERSION_PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "numpy")
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--task", default="ModularFetch-4M-v1")
+    p.add_argument("--agent", default="muvfa-random")
+    p.add_argument("--seeds", type=int, nargs="+", default=[1, 4])
+    p.add_argument("--n-envs", type=int, default=38)
+    p.add_argument("--cycles", type=int, default=2)
+    p.add_argument("--updates", type=int, default=100)
+    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--n-eval", type=int, default=20)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--out", type=pathlib.Path, default=None)
+    return p.parse_args(argv)
+
+
+def timed(fn, *args, repeats: int) -> float:
+    """Median wall time of `repeats` calls, after one untimed warm-up call."""
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def part_programs(trainer: tr.Trainer):
+    """One epoch's physics, updates and evaluation as separate vmapped programs."""
+    env, config, agent = trainer.env, trainer.config, trainer.agent
+
+    def physics(state: tr.TrainState):
+        def one_cycle(key, _):
+            key, module_key, collect_key = jax.random.split(key, 3)
+            modules = jax.random.randint(module_key, (config.n_envs,), 0, env.num_modules)
+            episodes, success = tr.rollouts(env, state.learner, agent.ddpg, collect_key,
+                                            modules, noisy=True)
+            return key, (episodes.obs.sum(), success.mean())
+        return jax.lax.scan(one_cycle, state.key, None, config.cycles_per_epoch)[1]
+
+    def updates(state: tr.TrainState):
+        probs = trainer.selector.probs(state.selector)
+
+        def one_cycle(learner, key):
+            return tr.learn(learner, state.buffer, env, config, agent, key, probs)
+        keys = jax.random.split(state.key, config.cycles_per_epoch)
+        return jax.lax.scan(one_cycle, state.learner, keys)
+
+    def evaluation(state: tr.TrainState):
+        return tr.evaluate(env, state.learner, config, agent, state.key)
+
+    return {name: jax.jit(jax.vmap(fn)) for name, fn in
+            (("physics", physics), ("updates", updates), ("eval", evaluation))}
+
+
+def measure(args, n_seeds: int) -> dict:
+    env = tasks.make(args.task)
+    config = tr.TrainConfig(n_envs=args.n_envs, n_epochs=1, cycles_per_epoch=args.cycles,
+                            n_updates=args.updates, batch_size=args.batch_size,
+                            buffer_episodes=max(4 * args.n_envs * args.cycles, 64),
+                            n_eval=args.n_eval)
+    trainer = tr.make_train(env, config, agents.get(args.agent))
+    state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), n_seeds))
+    start = time.perf_counter()
+    epoch = jax.jit(jax.vmap(lambda s: trainer.run(s, 1))).lower(state).compile()
+    compile_s = time.perf_counter() - start
+    state, _ = jax.block_until_ready(epoch(state))  # fills the buffer before parts are timed
+    full_s = timed(lambda s: epoch(s)[1], state, repeats=args.repeats)
+    parts = {name: timed(fn, state, repeats=args.repeats)
+             for name, fn in part_programs(trainer).items()}
+    steps = n_seeds * trainer.episodes_per_epoch * env.config.episode_length
+    cores = len(os.sched_getaffinity(0))
+    rate = steps / full_s
+    return {
+        "seeds": n_seeds, "env_steps_per_epoch": steps, "epoch_s": full_s,
+        "compile_s": compile_s, "env_steps_per_s": rate, "env_steps_per_s_per_core": rate / cores,
+        "vs_original_per_core": rate / cores / ORIGINAL_STEPS_PER_CORE,
+        "updates_per_s": n_seeds * config.cycles_per_epoch * config.n_updates / full_s,
+        "part_s": parts,
+        "share": {**{k: v / full_s for k, v in parts.items()},
+                  "other": 1.0 - sum(parts.values()) / full_s},
+    }
+
+
+def environment() -> dict:
+    return {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "device": f"{jax.devices()[0].platform}: {platform.processor() or platform.machine()}",
+        "cpu_cores": len(os.sched_getaffinity(0)),
+        "versions": {p: importlib.metadata.version(p) for p in VERSION_PACKAGES},
+    }
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    record = {"command": "python benchmarks/train_throughput.py", "args": {
+        k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in vars(args).items()},
+        **environment(), "results": []}
+    for n_seeds in args.seeds:
+        result = measure(args, n_seeds)
+        record["results"].append(result)
+        share = ", ".join(f"{k} {v:.0%}" for k, v in result["share"].items())
+        print(f"{n_seeds} seed(s): {result['env_steps_per_s']:.0f} env steps/s "
+              f"({result['vs_original_per_core']:.0f}x the original per core), "
+              f"{result['updates_per_s']:.0f} updates/s, compile {result['compile_s']:.0f} s; "
+              f"{share}", flush=True)
+        if args.out:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            args.out.write_text(json.dumps(record, indent=2) + "\n")
+    return record
+
+
+if __name__ == "__main__":
+    main()
