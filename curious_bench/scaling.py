@@ -138,9 +138,14 @@ def final_and_auc(trials: list[Trial]) -> tuple[np.ndarray, np.ndarray]:
     return (np.asarray([c[-1] for c in curves]), np.asarray([stats.auc(c) for c in curves]))
 
 
+NO_BASELINE = "no baseline"  # the mark when the baseline agent has no finished trials here
+
+
 def _mark(x: np.ndarray, baseline: np.ndarray | None) -> str:
-    if baseline is None or not np.isfinite(x).any() or not np.isfinite(baseline).any():
-        return ""
+    if baseline is None or not np.isfinite(baseline).any():
+        return NO_BASELINE
+    if not np.isfinite(x).any():
+        return stats.NOT_TESTABLE
     return stats.significance(x, baseline)
 
 
@@ -230,15 +235,17 @@ def results_markdown(study: Study, rows: list[dict]) -> str:
         f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {r['seeds']} | "
         f"{r['final']:.3f} ± {r['final_ci']:.3f} {r['final_mark']} | "
         f"{r['auc']:.3f} ± {r['auc_ci']:.3f} {r['auc_mark']} |\n" for r in rows)
-    note = (f"\n± is the 95 % CI over seeds (1.96 standard errors). ▲ / ▼: better / worse than "
-            f"`{study.baseline}` on the same task, one-tailed Mann-Whitney U, alpha "
-            f"{stats.ALPHA}.\n")
+    note = (f"\n± is the {stats.SEED_CI} (t(0.975, n - 1) standard errors). ▲ / ▼: better "
+            f"/ worse than `{study.baseline}` on the same task, one-tailed Mann-Whitney U, alpha "
+            f"{stats.ALPHA}; no mark: tested, no significant difference; {stats.NOT_TESTABLE}: "
+            f"too few seeds for alpha = {stats.ALPHA} (even complete separation gives p >= "
+            f"alpha); {NO_BASELINE}: `{study.baseline}` has no finished trials on that task.\n")
     return head + body + note
 
 
 def cost_markdown(rows: list[dict]) -> str:
     head = ("| series | modules | task | agent | seeds | env steps/s | compile s | wall s | "
-            "peak memory MiB | device |\n|---|---|---|---|---|---|---|---|---|---|\n")
+            "peak memory so far MiB (process or device) | device |\n|---|---|---|---|---|---|---|---|---|---|\n")
     body = "".join(
         f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {r['seeds']} | "
         f"{r['env_steps_per_s']:.0f} | {r['compile_s']:.1f} | {r['wall_s']:.1f} | "

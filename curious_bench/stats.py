@@ -2,15 +2,21 @@
 
 - `bernoulli_ci`: the 95 % normal-approximation CI of one success-rate point (SPEC §3):
   1.96 sqrt(p (1 - p) / n), n = evaluation rollouts behind the point.
-- `seed_ci`: the same normal approximation for a mean over seeds (1.96 standard errors).
+- `seed_ci`: the 95 % Student-t CI of a mean over seeds, t(0.975, n - 1) standard errors with n
+  the seeds with a finite value (with 2-3 seeds, 1.96 would be far too narrow).
 - `mann_whitney`: one-tailed Mann-Whitney U (is `x` stochastically greater than `y`?),
   compared at alpha = 0.01 (SPEC §3); `welch`: Welch's unequal-variance t-test.
+- `significance`: a mark from the Mann-Whitney test, or `NOT_TESTABLE` when so few seeds that
+  even complete separation cannot reach alpha (`min_pvalue`).
 - `iqm` / `iqm_ci`: interquartile mean (25 % trimmed mean) with a percentile-bootstrap CI.
-- `auc`: normalised area under a learning curve (mean success over the run).
+- `auc`: the trapezoid area under a learning curve over its x axis (epochs, or env steps),
+  divided by the x span: the time-averaged success between the first and the last point.
 """
 
 from __future__ import annotations
 
+import math
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -18,6 +24,8 @@ from scipy import stats
 
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 ALPHA = 0.01
+NOT_TESTABLE = "n/a"  # the mark when the samples are too small to ever reach alpha
+SEED_CI = "95 % Student-t CI over seeds"  # what `seed_ci`'s half-widths are, for table notes
 
 
 class Test(NamedTuple):
@@ -33,14 +41,18 @@ def bernoulli_ci(p, n, z: float = Z95):
     return z * np.sqrt(p * (1.0 - p) / n)
 
 
-def seed_ci(x, axis: int = 0, z: float = Z95):
-    """(mean, half-width) over seeds along `axis`: z standard errors (0 for a single seed)."""
+def seed_ci(x, axis: int = 0, confidence: float = 0.95):
+    """(mean, half-width) over seeds along `axis`, NaNs ignored: t(1 - (1 - confidence) / 2,
+    n - 1) standard errors, n = the finite values (half-width 0 where n < 2)."""
     x = np.asarray(x, float)
-    n = x.shape[axis]
-    mean = np.nanmean(x, axis=axis)
-    if n < 2:
-        return mean, np.zeros_like(mean)
-    return mean, z * np.nanstd(x, axis=axis, ddof=1) / np.sqrt(n)
+    n = np.sum(np.isfinite(x), axis=axis)
+    with warnings.catch_warnings():  # all-NaN columns: mean NaN, no warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(x, axis=axis)
+        sd = np.nanstd(x, axis=axis, ddof=1)
+    t = stats.t.ppf(0.5 + confidence / 2, np.maximum(n - 1, 1))
+    half = np.where(n >= 2, t * np.nan_to_num(sd) / np.sqrt(np.maximum(n, 1)), 0.0)
+    return mean, half
 
 
 def mann_whitney(x, y) -> Test:
@@ -61,9 +73,19 @@ def welch(x, y, alternative: str = "two-sided") -> Test:
     return Test(float(res.statistic), float(res.pvalue))
 
 
+def min_pvalue(n_x: int, n_y: int) -> float:
+    """The smallest one-tailed p the exact Mann-Whitney test can give: 1 / C(n_x + n_y, n_x)
+    (complete separation). 2 vs 2 seeds: 1/6; 3 vs 3: 0.05; 5 vs 5: 1/252."""
+    return 1.0 / math.comb(n_x + n_y, n_x)
+
+
 def significance(x, baseline, alpha: float = ALPHA) -> str:
     """'▲' when `x` beats `baseline` (one-tailed Mann-Whitney at alpha), '▼' when the baseline
-    beats `x`, '' otherwise."""
+    beats `x`, `NOT_TESTABLE` when too few seeds to ever reach alpha, '' otherwise (tested, no
+    significant difference)."""
+    n_x, n_y = _sample(x, "x").size, _sample(baseline, "baseline").size
+    if min_pvalue(n_x, n_y) >= alpha:
+        return NOT_TESTABLE
     if mann_whitney(x, baseline).pvalue < alpha:
         return "▲"
     if mann_whitney(baseline, x).pvalue < alpha:
@@ -88,8 +110,9 @@ def iqm_ci(x, confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0):
 
 
 def auc(curve, x=None, axis: int = -1):
-    """Area under `curve` (trapezoid over `x`, default epochs 1..T) divided by the x span, so a
-    constant curve c has AUC c; a single point is its own AUC."""
+    """Trapezoid area under `curve` over `x` (default epochs 1..T; the leaderboard passes env
+    steps) divided by the x span: the time-average of the piecewise-linear curve, so a constant
+    curve c has AUC c. A single point is its own AUC."""
     curve = np.asarray(curve, float)
     t = curve.shape[axis]
     if t == 1:

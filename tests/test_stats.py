@@ -18,13 +18,25 @@ def test_bernoulli_ci_matches_spec_formula():
         stats.bernoulli_ci(0.5, 0)
 
 
-def test_seed_ci_is_normal_approximation_of_the_mean():
+def test_seed_ci_is_student_t_over_seeds():
     x = np.array([0.2, 0.4, 0.9])
     mean, half = stats.seed_ci(x)
     sd = math.sqrt(((0.2 - 0.5) ** 2 + (0.4 - 0.5) ** 2 + (0.9 - 0.5) ** 2) / 2)
     assert mean == pytest.approx(0.5)
-    assert half == pytest.approx(1.959964 * sd / math.sqrt(3), rel=1e-6)
+    assert half == pytest.approx(4.302653 * sd / math.sqrt(3), rel=1e-6)  # t(0.975, df 2)
     assert stats.seed_ci([0.3])[1] == 0.0
+
+
+def test_seed_ci_ignores_nans_in_n():
+    # Two finite seeds out of three: df 1 (t = 12.706), divided by sqrt(2), not sqrt(3).
+    mean, half = stats.seed_ci([0.2, np.nan, 0.6])
+    sd = math.sqrt(((0.2 - 0.4) ** 2 + (0.6 - 0.4) ** 2) / 1)
+    assert mean == pytest.approx(0.4)
+    assert half == pytest.approx(12.706205 * sd / math.sqrt(2), rel=1e-6)
+    # Per column along axis 0: each column's own count of finite seeds.
+    mean, half = stats.seed_ci(np.array([[0.2, 0.5], [0.6, np.nan], [0.4, np.nan]]))
+    np.testing.assert_allclose(mean, [0.4, 0.5])
+    np.testing.assert_allclose(half, [4.302653 * 0.2 / math.sqrt(3), 0.0], rtol=1e-6)
 
 
 def _exact_mwu_greater(x, y):
@@ -61,9 +73,21 @@ def test_significance_marks_need_alpha_001():
     hi, lo = [0.9, 0.8, 0.95, 0.85, 0.99], [0.1, 0.2, 0.15, 0.05, 0.3]
     assert stats.significance(hi, lo) == "▲"
     assert stats.significance(lo, hi) == "▼"
-    # 3 vs 3 fully separated: p = 0.05, not significant at 0.01.
-    assert stats.significance([4, 5, 6], [1, 2, 3]) == ""
-    assert stats.significance([1, 1], [1, 1]) == ""
+    # 5 vs 5 with overlap: tested, no significant difference.
+    assert stats.significance([0.1, 0.5, 0.3, 0.7, 0.9], [0.2, 0.4, 0.6, 0.8, 0.1]) == ""
+    assert stats.significance([1] * 5, [1] * 5) == ""
+
+
+def test_too_few_seeds_are_marked_not_testable():
+    # 3 vs 3 fully separated: p = 1 / C(6, 3) = 0.05, the smallest attainable, > alpha 0.01.
+    assert stats.min_pvalue(3, 3) == pytest.approx(0.05)
+    assert stats.min_pvalue(2, 2) == pytest.approx(1 / 6)
+    assert stats.min_pvalue(5, 5) == pytest.approx(1 / 252)
+    assert stats.significance([4, 5, 6], [1, 2, 3]) == stats.NOT_TESTABLE
+    assert stats.significance([1, 1], [1, 1]) == stats.NOT_TESTABLE
+    assert stats.significance([4, 5, 6], [1, 2, 3], alpha=0.06) == "▲"  # reachable at 0.06
+    # NaN seeds do not count: 5 values with 2 NaNs is a 3-seed sample.
+    assert stats.significance([4, 5, 6, np.nan, np.nan], [0, 1, 2, 3, 0.5]) == stats.NOT_TESTABLE
 
 
 def test_welch_matches_hand_computation():
