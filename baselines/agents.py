@@ -10,6 +10,9 @@ goals are laid out for the networks, and its DDPG hyperparameters. The training 
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import importlib.metadata
+import os
 from typing import Literal
 
 from . import ddpg
@@ -51,7 +54,32 @@ def register(agent: Agent, *, overwrite: bool = False) -> Agent:
     return agent
 
 
+PLUGIN_GROUP = "curious_bench.agents"  # entry-point group of agents from other packages
+PLUGIN_ENV = "CURIOUS_BENCH_AGENT_MODULES"  # comma-separated modules to import, for scripts
+_plugins_loaded = False
+
+
+def load_plugins() -> None:
+    """Import agents that live outside this package, once, so that the CLI, the runner and Ray
+    workers all see them: modules named by the `curious_bench.agents` entry-point group of any
+    installed package, and by $CURIOUS_BENCH_AGENT_MODULES. Importing a module registers its
+    agents (it calls `register`)."""
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    names = [e.value for e in importlib.metadata.entry_points(group=PLUGIN_GROUP)]
+    names += [n.strip() for n in os.environ.get(PLUGIN_ENV, "").split(",") if n.strip()]
+    for name in names:
+        try:
+            importlib.import_module(name)
+        except ImportError as e:
+            raise ValueError(f"cannot import agent module {name!r} ({PLUGIN_GROUP} entry point "
+                             f"or ${PLUGIN_ENV}): {e}") from e
+
+
 def get(name: str) -> Agent:
+    load_plugins()
     try:
         return _AGENTS[name]
     except KeyError:
@@ -60,6 +88,7 @@ def get(name: str) -> Agent:
 
 
 def list_agents() -> list[str]:
+    load_plugins()
     return list(_AGENTS)
 
 

@@ -1,0 +1,34 @@
+"""Agents from outside the package are found by name through $CURIOUS_BENCH_AGENT_MODULES (or
+the `curious_bench.agents` entry-point group), so the CLI, runner and Ray workers see them."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+PLUGIN = textwrap.dedent('''
+    import dataclasses
+    from curious_bench.baselines import agents
+    agents.register(dataclasses.replace(agents.get("curious"), name="my-plugin-agent",
+                                        description="a plugin agent for the test"))
+''')
+
+
+def _list_agents(tmp_path, modules: str):
+    (tmp_path / "my_plugin_agents.py").write_text(PLUGIN)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path), CURIOUS_BENCH_AGENT_MODULES=modules)
+    code = "from curious_bench.baselines import agents; print(agents.list_agents())"
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_plugin_agent_is_registered_by_name(tmp_path):
+    out = _list_agents(tmp_path, "my_plugin_agents")
+    assert out.returncode == 0, out.stderr
+    assert "'my-plugin-agent'" in out.stdout and "'curious'" in out.stdout
+
+
+def test_missing_plugin_module_is_a_clear_error(tmp_path):
+    out = _list_agents(tmp_path, "no_such_agents_module")
+    assert out.returncode != 0
+    assert "cannot import agent module 'no_such_agents_module'" in out.stderr
