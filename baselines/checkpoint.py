@@ -3,6 +3,7 @@
   save(directory, state, metadata=None, step=None, keep=3) -> step
   restore(directory, like_state, step=None) -> (state, metadata)   # step None: the latest
   latest_step(directory) -> int | None;  all_steps(directory) -> list[int]
+  prune(directory, keep=1);  delete(directory, step)
 
 `state` is any pytree of arrays: a `train.TrainState` (parameters, optimiser states, normaliser,
 replay buffer, selector state, PRNG keys, epoch counter), vmapped over seeds or not. Typed PRNG
@@ -16,9 +17,9 @@ first differing paths instead of restoring garbage.
 
 Atomicity: orbax writes each step into a temporary directory and renames it into place only
 once every item is written (synchronous saves here), and `latest_step` lists finalised steps
-only, so a crash mid-save leaves the previous latest checkpoint as the latest. At most `keep`
-steps are kept (the oldest are deleted after a successful save). Step defaults to the state's
-`epoch` counter.
+only, so a crash mid-save leaves the previous latest checkpoint as the latest; the temporary
+directory such a crash leaves is deleted by the next `save`. At most `keep` steps are kept (the
+oldest are deleted after a successful save). Step defaults to the state's `epoch` counter.
 """
 
 from __future__ import annotations
@@ -37,6 +38,10 @@ _STATE, _META = "state", "metadata"
 
 class CheckpointError(ValueError):
     """A missing, unreadable or mismatching checkpoint."""
+
+
+class CheckpointUnreadable(CheckpointError):
+    """A checkpoint step whose files are damaged (e.g. a disk or a copy failed under it)."""
 
 
 # ---- pytree <-> named arrays ---------------------------------------------------------------
@@ -99,8 +104,10 @@ def _check_structure(saved: dict, expected: dict, where: str) -> None:
 
 def _manager(directory, keep: int | None = None, read_only: bool = False):
     # Readers open with create=False and no max_to_keep, so they never write or delete.
+    # Writers delete the temporary directories that a killed save left behind.
     options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=not read_only,
-                                           enable_async_checkpointing=False)
+                                           enable_async_checkpointing=False,
+                                           cleanup_tmp_directories=not read_only)
     return ocp.CheckpointManager(pathlib.Path(directory).absolute(), options=options,
                                  item_names=(_STATE, _META))
 
@@ -144,6 +151,24 @@ def all_steps(directory) -> list[int]:
         return sorted(manager.all_steps())
 
 
+def delete(directory, step: int) -> None:
+    """Delete checkpoint `step` of `directory` (e.g. one found unreadable)."""
+    with _manager(directory) as manager:
+        if step not in manager.all_steps():
+            raise CheckpointError(f"no checkpoint step {step} in {directory}")
+        manager.delete(step)
+
+
+def prune(directory, keep: int = 1) -> list[int]:
+    """Delete all but the newest `keep` checkpoints of `directory`; returns the steps kept."""
+    if keep < 1:
+        raise ValueError(f"keep must be >= 1, got {keep}")
+    steps = all_steps(directory)
+    for step in steps[:-keep]:
+        delete(directory, step)
+    return steps[-keep:]
+
+
 def latest_step(directory) -> int | None:
     """The newest finalised checkpoint of `directory`, or None."""
     steps = all_steps(directory)
@@ -183,5 +208,5 @@ def _read(manager, step: int, args, where: str):
     except CheckpointError:
         raise
     except Exception as err:  # orbax/tensorstore raise many types for damaged files
-        raise CheckpointError(f"checkpoint {where} is unreadable "
+        raise CheckpointUnreadable(f"checkpoint {where} is unreadable "
                               f"({type(err).__name__}: {err})") from err

@@ -4,9 +4,11 @@
 it anywhere: it builds the env and agent, compiles `vmap` over seeds once, runs the epochs in
 chunks (one jitted call per chunk), and after every chunk writes the records so far and then an
 orbax checkpoint under `work_dir/checkpoints/<cell_id>/`. Started again, it resumes from the
-latest checkpoint. `run_cells(cells, store, work_dir, executor)` is the driver and the store's one
-writer: it skips cells whose trials are all finished and writes each result in one transaction
-as it arrives.
+latest readable checkpoint that its records cover (an unreadable newest step is deleted, with a
+warning, and an older kept step used). `run_cells(cells, store, work_dir, executor)` is the driver
+and the store's one writer: it runs only the seeds not finished in the store, writes each result
+in one transaction as it arrives, and then prunes the cell's checkpoints to the final one (which
+`curious-bench render` reads).
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ import os
 import pathlib
 import resource
 import shutil
+import sys
 import time
+import zipfile
 from typing import Any, Iterable
 
 import jax
@@ -32,9 +36,10 @@ from curious_bench import tasks
 from curious_bench.baselines import agents, train
 from curious_bench.executors import Executor, LocalExecutor
 from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
-from curious_bench.store import Store, to_json
+from curious_bench.store import Store, scalars_json, to_json
 
 DEFAULT_CHUNK_EPOCHS = 1
+KEEP_CHECKPOINTS = 2  # while training: the newest, and one to fall back on if it is unreadable
 HISTORY_FILE = "records.npz"  # records of the epochs done so far, next to the checkpoints
 LIBRARIES = ("curious-bench", "jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "flax", "optax",
              "orbax-checkpoint", "numpy")
@@ -94,8 +99,16 @@ def seed_keys(seeds: tuple[int, ...]) -> jax.Array:
 def _save_history(directory: pathlib.Path, records: dict[str, np.ndarray], wall: np.ndarray):
     directory.mkdir(parents=True, exist_ok=True)
     tmp = directory / (HISTORY_FILE + ".tmp.npz")
-    np.savez(tmp, _epoch_wall=wall, **records)
+    with open(tmp, "wb") as f:
+        np.savez(f, _epoch_wall=wall, **records)
+        f.flush()
+        os.fsync(f.fileno())  # on disk before the rename, or a power cut can leave it empty
     os.replace(tmp, directory / HISTORY_FILE)  # atomic: a crash leaves the old file or the new
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)  # the rename itself
+    finally:
+        os.close(fd)
 
 
 def _load_history(directory: pathlib.Path, n_epochs: int):
@@ -103,27 +116,54 @@ def _load_history(directory: pathlib.Path, n_epochs: int):
     path = directory / HISTORY_FILE
     if not path.exists():
         return None
-    with np.load(path) as f:
-        wall = f["_epoch_wall"]
-        if wall.shape[0] < n_epochs:
-            return None
-        records = {k: f[k][:, :n_epochs] for k in f.files if k != "_epoch_wall"}
+    try:
+        with np.load(path) as f:
+            wall = f["_epoch_wall"]
+            if wall.shape[0] < n_epochs:
+                return None
+            records = {k: f[k][:, :n_epochs] for k in f.files if k != "_epoch_wall"}
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile):  # damaged: as if missing
+        return None
     return records, wall[:n_epochs]
 
 
-def _resume(directory: pathlib.Path, fresh_state):
-    """(state, records, epoch_wall, epochs done) from the latest checkpoint, or a fresh start."""
+def _warn(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def _resume(directory: pathlib.Path, fresh_state, warn=_warn):
+    """(state, records, epoch_wall, epochs done) from the newest readable checkpoint that the
+    saved records cover, or a fresh start. The records may hold more epochs than the checkpoint
+    (a crash between the two writes): they are cut to the checkpoint's epoch. Unreadable steps
+    are deleted (the run saves those steps again)."""
     from curious_bench.baselines import checkpoint
 
-    if checkpoint.latest_step(directory) is not None:
-        state, _ = checkpoint.restore(directory, fresh_state)
+    for step in reversed(checkpoint.all_steps(directory)):
+        try:
+            state, _ = checkpoint.restore(directory, fresh_state, step)
+        except checkpoint.CheckpointUnreadable as e:
+            warn(f"warning: {str(e).splitlines()[0]}; deleting it and trying an older step")
+            checkpoint.delete(directory, step)
+            continue
         done = int(np.asarray(state.epoch).reshape(-1)[0])
         history = _load_history(directory, done)
         if history is not None:
             return state, history[0], history[1], done
-    if directory.exists():  # checkpoints without their records: start this cell afresh
+        break
+    if directory.exists():  # no usable checkpoint with its records: start this cell afresh
+        if checkpoint.all_steps(directory):
+            warn(f"warning: no checkpoint in {directory} has its records; starting afresh")
         shutil.rmtree(directory)
     return fresh_state, {}, np.zeros((0,)), 0
+
+
+def finalize_checkpoints(directory: pathlib.Path) -> None:
+    """After a cell's results are in the store: keep only its final checkpoint (for `render`)
+    and its records (small; a rerun into another store then needs no training)."""
+    from curious_bench.baselines import checkpoint
+
+    if checkpoint.all_steps(directory):
+        checkpoint.prune(directory, keep=1)
 
 
 def _append(records: dict, new: dict) -> dict:
@@ -183,7 +223,8 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
             wall = np.concatenate([wall, np.full((n,), elapsed)])
             done += n
             _save_history(directory, records, wall)  # records first: a checkpoint implies them
-            checkpoint.save(directory, state, {"cell_id": cid, "epoch": done, "wall": elapsed})
+            checkpoint.save(directory, state, {"cell_id": cid, "epoch": done, "wall": elapsed},
+                            keep=KEEP_CHECKPOINTS)
             success = float(np.nanmean(records["eval_success_mean"][:, -1]))
             bar.update(task, completed=done, success=f"{success:.2f}")
     return CellResult(
@@ -241,7 +282,7 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
                        env_steps=int(rec["env_steps"][i, e]),
                        wall_time=float(result.epoch_wall[e]),
                        success_mean=float(rec["eval_success_mean"][i, e]),
-                       metrics_json=json.dumps({k: float(rec[k][i, e]) for k in scalars}))
+                       metrics_json=scalars_json({k: rec[k][i, e] for k in scalars}))
             for key, column in MODULE_RECORDS.items():
                 row[column] = to_json(rec[key][i, e]) if key in rec else None
             epochs.append(row)
@@ -249,12 +290,17 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
 
 
 def pending(cells: Iterable[CellSpec], store: Store) -> list[CellSpec]:
-    """Cells with at least one trial not finished in the store."""
+    """The unfinished part of each cell: the whole cell when none of its seeds is finished in
+    the store, a cell of just the unfinished seeds when some are (a trial's id depends on its
+    own seed only, so theirs match), nothing when all are."""
     out = []
     for cell in cells:
-        ids = {trial_id(cell, s) for s in cell.seeds}
-        if store.finished(ids) != ids:
-            out.append(cell)
+        ids = {s: trial_id(cell, s) for s in cell.seeds}
+        done = store.finished(ids.values())
+        todo = tuple(s for s in cell.seeds if ids[s] not in done)
+        if todo:
+            out.append(cell if len(todo) == len(cell.seeds)
+                       else dataclasses.replace(cell, seeds=todo))
     return out
 
 
@@ -266,14 +312,18 @@ def run_cells(cells: Iterable[CellSpec], store: Store, work_dir: str | os.PathLi
     cells = list(cells)
     todo = pending(cells, store)
     console.print(f"{len(cells) - len(todo)} of {len(cells)} cells already finished; "
-                  f"running {len(todo)}")
+                  f"running {len(todo)} ({sum(len(c.seeds) for c in todo)} unfinished trials)")
     store.mark_running(row for cell in todo for row in trial_rows(cell))
     fn = functools.partial(run_cell, work_dir=str(work_dir), chunk_epochs=chunk_epochs)
     results = []
     for result in (executor or LocalExecutor()).map(fn, todo):
-        store.write_finished(*result_rows(result))
+        kept = store.write_finished(*result_rows(result))
+        if kept:  # e.g. another driver finished them meanwhile: theirs stay
+            console.print(f"{len(kept)} trials were already finished in the store; kept those")
+        finalize_checkpoints(pathlib.Path(work_dir) / "checkpoints" / result.cell_id)
         console.print(f"finished {result.cell.task_id} {result.cell.agent_name} "
                       f"({len(result.trial_ids)} seeds, {result.wall_time:.1f} s, "
                       f"compile {result.compile_time:.1f} s)")
         results.append(result)
     return results
+

@@ -3,7 +3,8 @@
 Our files carry `PRAGMA application_id = APPLICATION_ID` and `PRAGMA user_version =
 SCHEMA_VERSION`. Opening anything else (a foreign SQLite database, a non-SQLite file, a newer
 schema) raises `StoreError` before a single byte is written. Every write is one transaction, and
-rows are keyed (trial id; trial id + epoch), so a rerun replaces rather than duplicates.
+rows are keyed (trial id; trial id + epoch), so a rerun never duplicates; a finished trial is
+never overwritten (a later write of it is skipped and reported).
 
 Tables
   trials  one row per trial (task x agent x seed): ids, protocol, config JSON, library versions,
@@ -18,6 +19,7 @@ import dataclasses
 import json
 import pathlib
 import sqlite3
+import urllib.parse
 from typing import Any, Iterable
 
 import numpy as np
@@ -62,7 +64,10 @@ def _check_existing(path: pathlib.Path) -> None:
         head = f.read(len(_SQLITE_MAGIC))
     if head != _SQLITE_MAGIC:
         raise StoreError(f"{path} is not a curious_bench results store (not an SQLite file)")
-    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    # Percent-encode the path: '?', '#' or '%' in a file name would otherwise end the URI path
+    # (and open, or even create, some other file read-write).
+    uri = f"file:{urllib.parse.quote(str(path.absolute()))}?mode=ro"
+    con = sqlite3.connect(uri, uri=True)
     try:
         app_id = con.execute("PRAGMA application_id").fetchone()[0]
         version = con.execute("PRAGMA user_version").fetchone()[0]
@@ -99,6 +104,8 @@ class Store:
 
     def __init__(self, path: str | pathlib.Path, *, create: bool = True):
         self.path = pathlib.Path(path)
+        if self.path.is_dir():
+            raise StoreError(f"{self.path} is a directory, not a results store file")
         exists = self.path.exists() and self.path.stat().st_size > 0
         if exists:
             _check_existing(self.path)
@@ -145,10 +152,14 @@ class Store:
                     f"({', '.join('?' * len(TRIAL_FIELDS))}) ON CONFLICT(trial_id) DO NOTHING",
                     [row.get(k) for k in TRIAL_FIELDS])
 
-    def write_finished(self, trial_rows: Iterable[dict], epoch_rows: Iterable[dict]) -> None:
-        """Trials and all their epochs in one transaction: all land, or none."""
+    def write_finished(self, trial_rows: Iterable[dict], epoch_rows: Iterable[dict]) -> set[str]:
+        """Trials and all their epochs in one transaction: all land, or none. Trials already
+        finished in the store are left untouched (with their epochs); their ids are returned."""
         trial_rows, epoch_rows = list(trial_rows), list(epoch_rows)
         with self.transaction():
+            kept = self.finished(row["trial_id"] for row in trial_rows)
+            trial_rows = [row for row in trial_rows if row["trial_id"] not in kept]
+            epoch_rows = [row for row in epoch_rows if row["trial_id"] not in kept]
             for row in trial_rows:
                 row = {**row, "status": "finished"}
                 self.con.execute(
@@ -158,6 +169,7 @@ class Store:
                 f"INSERT OR REPLACE INTO epochs ({', '.join(EPOCH_FIELDS)}) VALUES "
                 f"({', '.join('?' * len(EPOCH_FIELDS))})",
                 [[row.get(k) for k in EPOCH_FIELDS] for row in epoch_rows])
+        return kept
 
     # -- reads -------------------------------------------------------------------------------
     def finished(self, trial_ids: Iterable[str]) -> set[str]:
@@ -230,3 +242,8 @@ def to_json(x: Any) -> str | None:
     arr = np.asarray(x, float)
     return json.dumps([None if not np.isfinite(v) else float(v) for v in arr.ravel()]
                       if arr.ndim else (None if not np.isfinite(arr) else float(arr)))
+
+
+def scalars_json(values: dict[str, float]) -> str:
+    """A dict of scalars as JSON with NaN/inf as null (`json.dumps` would write invalid NaN)."""
+    return json.dumps({k: float(v) if np.isfinite(v) else None for k, v in values.items()})

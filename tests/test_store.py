@@ -49,14 +49,31 @@ def test_new_store_is_marked_and_round_trips(tmp_path):
         assert "competence" not in t.epochs  # never recorded -> absent, not zeros
 
 
-def test_rewrite_never_duplicates_and_running_never_demotes(tmp_path):
+def test_rewrite_never_overwrites_a_finished_trial_and_running_never_demotes(tmp_path):
     trial, epochs = _rows()
+    other_trial, other_epochs = _rows(epochs=4)  # same trial id, different data
+    other_trial["env_steps"] = 12345
+    for row in other_epochs:
+        row["success_mean"] = 0.9
     with st.Store(tmp_path / "r.sqlite") as s:
-        s.write_finished([trial], epochs)
-        s.write_finished([trial], epochs)
         s.mark_running([trial])
+        assert s.write_finished([trial], epochs) == set()
+        assert s.write_finished([other_trial], other_epochs) == {"t1"}  # skipped, reported
+        s.mark_running([other_trial])
         assert s.count("trials") == 1 and s.count("epochs") == 3
         assert s.finished(["t1"]) == {"t1"}
+        (t,) = s.trials()
+        assert t.meta["env_steps"] == trial["env_steps"]
+        np.testing.assert_allclose(t.epochs["success_mean"], [0.0, 0.1, 0.2])
+
+
+def test_a_running_trial_is_replaced_by_its_finished_rows(tmp_path):
+    trial, epochs = _rows()
+    with st.Store(tmp_path / "r.sqlite") as s:
+        s.mark_running([{**trial, "env_steps": None}])
+        s.write_finished([trial], epochs)
+        (t,) = s.trials()
+        assert t.meta["status"] == "finished" and t.meta["env_steps"] == trial["env_steps"]
 
 
 def test_failed_write_leaves_nothing(tmp_path):
@@ -102,3 +119,25 @@ def test_newer_schema_is_refused(tmp_path):
 def test_missing_directory_is_a_clear_error(tmp_path):
     with pytest.raises(st.StoreError, match="no such directory"):
         st.Store(tmp_path / "nope" / "r.sqlite")
+
+
+def test_odd_characters_in_the_path(tmp_path):
+    path = tmp_path / "a?b#c%41.sqlite"  # would end the read-only URI's path if not escaped
+    trial, epochs = _rows()
+    with st.Store(path) as s:
+        s.write_finished([trial], epochs)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    with st.Store(path, create=False) as s:  # reopening checks the marks through the URI
+        assert s.finished(["t1"]) == {"t1"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no stray file was created
+
+
+def test_a_directory_is_not_a_store(tmp_path):
+    with pytest.raises(st.StoreError, match="is a directory"):
+        st.Store(tmp_path)
+
+
+def test_scalars_json_writes_nan_as_null():
+    text = st.scalars_json({"a": 1.5, "b": float("nan"), "c": float("inf")})
+    assert json.loads(text, parse_constant=lambda c: pytest.fail(f"invalid JSON {c}")) == \
+        {"a": 1.5, "b": None, "c": None}
