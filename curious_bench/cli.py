@@ -43,7 +43,7 @@ def _check_dir_writable(path: pathlib.Path, what: str) -> None:
 def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str, ...] | None,
                  seeds: tuple[int, ...] | None, n_seeds: int | None, budget: dict):
     """The protocol's cells, narrowed to the given tasks/agents/seeds, budget fields overridden
-    (an overridden budget runs under the protocol name `<protocol>-custom`)."""
+    (an overridden budget runs under the protocol name `<protocol>-custom-<budget hash>`)."""
     from curious_bench import protocol as proto
 
     base = proto.get_protocol(protocol)
@@ -56,7 +56,7 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
         raise CliError("zero seeds: a run needs at least one seed")
     budget = {k: v for k, v in budget.items() if v is not None}
     train = dataclasses.replace(base.train, **budget) if budget else base.train
-    name = f"{base.name}-custom" if budget else base.name
+    name = proto.custom_name(base, train) if budget else base.name
     return [proto.CellSpec(t, a, seeds, train, name, base.version)
             for t in (tasks or base.tasks) for a in (agents or base.agents)]
 
@@ -65,7 +65,7 @@ def run(protocol: str = "smoke", task: tuple[str, ...] | None = None,
         agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
         n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
         executor: Literal["local", "ray"] = "local", address: str | None = None,
-        chunk_epochs: int = 1, n_epochs: int | None = None, cycles_per_epoch: int | None = None,
+        chunk_epochs: int | None = None, n_epochs: int | None = None, cycles_per_epoch: int | None = None,
         n_updates: int | None = None, n_envs: int | None = None, batch_size: int | None = None,
         buffer_episodes: int | None = None, n_eval: int | None = None) -> None:
     """Run a protocol (every task x agent x seed), or a part of it, into the results store.
@@ -83,8 +83,9 @@ def run(protocol: str = "smoke", task: tuple[str, ...] | None = None,
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/.
         executor: local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]').
         address: the Ray cluster's address (with --executor ray).
-        chunk_epochs: epochs per jitted call (checkpoints and progress between chunks).
-        n_epochs: override the protocol's epochs (the run is then "<protocol>-custom").
+        chunk_epochs: epochs per jitted call (checkpoints and progress between chunks; default:
+            the protocol's, 10 for paper and 1 otherwise).
+        n_epochs: override the protocol's epochs (the run is then "<protocol>-custom-<hash>").
         cycles_per_epoch: override cycles per epoch.
         n_updates: override DDPG updates per cycle.
         n_envs: override exploration rollouts per cycle.
@@ -99,6 +100,10 @@ def run(protocol: str = "smoke", task: tuple[str, ...] | None = None,
                   n_envs=n_envs, batch_size=batch_size, buffer_episodes=buffer_episodes,
                   n_eval=n_eval)
     cells = select_cells(protocol, task, agent, seeds, n_seeds, budget)
+    if chunk_epochs is None:
+        from curious_bench import protocol as proto
+
+        chunk_epochs = proto.get_protocol(protocol).chunk_epochs
     pool = executors.get_executor(executor, address)
     _check_dir_writable(pathlib.Path(work_dir), "the work directory")
     _check_dir_writable(pathlib.Path(store).parent, "the store's directory")

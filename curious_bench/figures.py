@@ -1,7 +1,7 @@
 """Figures (matplotlib, Agg backend: no display needed).
 
 - `learning_curves`: achievable-mean success per agent over env steps, with a 95 % CI band
-  (normal approximation over seeds; with one seed, the Bernoulli CI of its n_eval rollouts).
+  (Student-t over seeds; with one seed, the Bernoulli CI of its n_eval rollouts).
 - `module_curves`: one run's per-module evaluation success, competence, LP and selection
   probability over epochs, in the style of the appendix's Fig. 2.
 """
@@ -27,9 +27,12 @@ def _n_eval(trial: Trial) -> int:
 
 def curve_band(trials: list[Trial]):
     """(env steps, mean success, CI half-width) of a group of seeds of one (task, agent)."""
-    length = min(t.epochs["success_mean"].shape[0] for t in trials)
-    curves = np.stack([t.epochs["success_mean"][:length] for t in trials])
-    steps = trials[0].epochs["env_steps"][:length]
+    lengths = {t.epochs["success_mean"].shape[0] for t in trials}
+    if len(lengths) > 1:  # never truncate silently: these are not runs of one budget
+        raise ValueError(f"{trials[0].meta['task']} {trials[0].meta['agent']}: seeds have "
+                         f"different numbers of epochs {sorted(lengths)}")
+    curves = np.stack([t.epochs["success_mean"] for t in trials])
+    steps = trials[0].epochs["env_steps"]
     if len(trials) > 1:
         mean, half = stats.seed_ci(curves)
     else:

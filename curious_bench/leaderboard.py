@@ -1,10 +1,14 @@
 """Leaderboard tables (Markdown, CSV, HTML with embedded figures) from the results store.
 
-One row per (protocol, task, agent): final and area-under-curve achievable success (mean over
-seeds with a 95 % normal-approximation CI, and the IQM with a bootstrap CI), final success per
-achievable module, seeds, env steps per seed, wall time, device, and significance marks against a
-baseline agent (one-tailed Mann-Whitney U at alpha = 0.01 over seeds: ▲ better, ▼ worse). The
-per-epoch records behind the tables are written as `records.csv`.
+One row per (protocol, protocol version, budget, task, agent): trials are only comparable within
+one protocol version and one budget (the budget's short hash tells apart runs with overridden
+budgets), and a group may hold each seed once. A row has final and area-under-curve achievable
+success (mean over seeds with a 95 % Student-t CI, and the IQM with a bootstrap CI), final
+success per achievable module, seeds, env steps per seed, the cell's wall time, device, and
+significance marks against a baseline agent (one-tailed Mann-Whitney U at alpha = 0.01 over
+seeds: ▲ better, ▼ worse, no mark: no significant difference, n/a: too few seeds to ever reach
+alpha, no baseline: the baseline has no trials in that group). The per-epoch records behind the
+tables are written as `records.csv`.
 """
 
 from __future__ import annotations
@@ -13,21 +17,37 @@ import csv
 import dataclasses
 import html
 import io
+import json
 import pathlib
 from collections import defaultdict
+from typing import NamedTuple
 
 import numpy as np
 
 from curious_bench import figures, stats
+from curious_bench.protocol import budget_digest
 from curious_bench.store import Store, Trial
 
 DEFAULT_OUT = "leaderboard"
 DEFAULT_BASELINE = "muvfa-random"
+NO_BASELINE = "no baseline"
+
+
+class Key(NamedTuple):
+    """What makes trials comparable (and one leaderboard row)."""
+
+    protocol: str
+    version: int
+    budget: str  # `protocol.budget_digest` of the trial's TrainConfig
+    task: str
+    agent: str
 
 
 @dataclasses.dataclass
 class Row:
     protocol: str
+    version: int
+    budget: str
     task: str
     agent: str
     seeds: int
@@ -39,16 +59,34 @@ class Row:
     auc_ci: float
     modules: dict[str, float]  # final success per achievable module, mean over seeds
     env_steps: int
-    wall_time: float
+    wall_time: float  # the cell's wall time (all its seeds, compile included), mean over cells
     device: str
     final_mark: str = ""
     auc_mark: str = ""
 
 
-def group(trials: list[Trial]) -> dict[tuple[str, str, str], list[Trial]]:
-    out: dict[tuple[str, str, str], list[Trial]] = defaultdict(list)
+def key_of(t: Trial) -> Key:
+    budget = json.loads(t.meta["config_json"])["train"]
+    return Key(t.meta["protocol"], int(t.meta["protocol_version"]), budget_digest(budget),
+               t.meta["task"], t.meta["agent"])
+
+
+def group(trials: list[Trial]) -> dict[Key, list[Trial]]:
+    """Trials by `Key`; a seed that appears twice in one group (two configs that differ in
+    something the key does not name, e.g. an agent changed without a version bump) is refused."""
+    out: dict[Key, list[Trial]] = defaultdict(list)
     for t in trials:
-        out[(t.meta["protocol"], t.meta["task"], t.meta["agent"])].append(t)
+        out[key_of(t)].append(t)
+    for key, members in out.items():
+        seeds = [int(t.meta["seed"]) for t in members]
+        repeated = sorted({s for s in seeds if seeds.count(s) > 1})
+        if repeated:
+            ids = [t.meta["trial_id"] for t in members if int(t.meta["seed"]) == repeated[0]]
+            raise ValueError(
+                f"{key.protocol} v{key.version} (budget {key.budget}), {key.task}, {key.agent}: "
+                f"seed {repeated[0]} appears in {len(ids)} trials ({', '.join(ids)}) whose "
+                "configs differ (a task or agent changed without a protocol version bump?); "
+                "use separate stores or bump the protocol version")
     return dict(out)
 
 
@@ -60,12 +98,13 @@ def _auc(t: Trial) -> float:
     return float(stats.auc(t.epochs["success_mean"], t.epochs["env_steps"]))
 
 
-def summarize(key: tuple[str, str, str], trials: list[Trial]) -> Row:
+def summarize(key: Key, trials: list[Trial]) -> Row:
     finals, aucs = [_final(t) for t in trials], [_auc(t) for t in trials]
     first = trials[0]
     names = first.module_names
     achievable = np.flatnonzero(first.achievable)  # distractors are never evaluated (NaN)
-    per_module = np.mean(np.stack([t.epochs["success"][-1, achievable] for t in trials]), axis=0)
+    per_module = np.nanmean(np.stack([t.epochs["success"][-1, achievable] for t in trials]),
+                            axis=0)  # a module a seed never evaluated does not count as NaN
     modules = {names[m]: float(v) for m, v in zip(achievable, per_module)}
     return Row(*key, seeds=len(trials), final=float(np.mean(finals)),
                final_ci=float(stats.seed_ci(finals)[1]), final_iqm=stats.iqm(finals),
@@ -76,14 +115,17 @@ def summarize(key: tuple[str, str, str], trials: list[Trial]) -> Row:
                device=first.meta["device"] or "")
 
 
-def mark_against(rows: list[Row], groups: dict, baseline: str) -> None:
-    """Significance marks of each row against the baseline agent on the same protocol/task."""
+def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str) -> None:
+    """Significance marks of each row against the baseline agent in the same group."""
     for row in rows:
-        base = groups.get((row.protocol, row.task, baseline))
+        key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
+        base = groups.get(key._replace(agent=baseline))
         if row.agent == baseline:
             row.final_mark = row.auc_mark = "baseline"
-        elif base is not None:
-            mine = groups[(row.protocol, row.task, row.agent)]
+        elif base is None:
+            row.final_mark = row.auc_mark = NO_BASELINE
+        else:
+            mine = groups[key]
             row.final_mark = stats.significance([_final(t) for t in mine],
                                                 [_final(t) for t in base])
             row.auc_mark = stats.significance([_auc(t) for t in mine], [_auc(t) for t in base])
@@ -97,9 +139,23 @@ def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE) -> list[Ro
 
 
 # -- table formats -----------------------------------------------------------------------------
-COLUMNS = ("protocol", "task", "agent", "seeds", "final success", "final IQM [95% CI]",
-           "AUC success", "per-module final success", "env steps/seed", "wall time (s)",
-           "device")
+COLUMNS = ("protocol", "budget", "task", "agent", "seeds", "final success",
+           "final IQM [95% CI]", "AUC success", "per-module final success", "env steps/seed",
+           "cell wall time (s, all seeds, incl. compile)", "device")
+
+
+def notes(baseline: str) -> str:
+    """What the numbers and marks in the tables mean."""
+    return (f"Mean over seeds ± the {stats.SEED_CI} (t(0.975, n - 1) standard errors); IQM with "
+            f"a percentile-bootstrap 95 % CI. Marks against `{baseline}` in the same protocol, "
+            f"version, budget and task (one-tailed Mann-Whitney U over seeds, alpha = "
+            f"{stats.ALPHA}): ▲ better, ▼ worse, no mark: no significant difference, "
+            f"{stats.NOT_TESTABLE}: too few seeds for alpha = {stats.ALPHA} (even complete "
+            f"separation gives p >= alpha: 3 vs 3 seeds gives at best p = "
+            f"{stats.min_pvalue(3, 3):.2f}), {NO_BASELINE}: `{baseline}` has no trials there. "
+            f"Budget: a hash of the training budget; rows with different hashes are different "
+            f"runs. Wall time is the whole cell's (its seeds run vmapped in one program), "
+            f"compilation included.")
 
 
 def _cells(row: Row) -> list[str]:
@@ -107,15 +163,14 @@ def _cells(row: Row) -> list[str]:
     final = f"{row.final:.3f} ± {row.final_ci:.3f}" + (f" {row.final_mark}" if row.final_mark else "")
     auc = f"{row.auc:.3f} ± {row.auc_ci:.3f}" + (f" {row.auc_mark}" if row.auc_mark else "")
     modules = ", ".join(f"{k} {v:.2f}" for k, v in row.modules.items())
-    return [row.protocol, row.task, row.agent, str(row.seeds), final,
+    return [f"{row.protocol} v{row.version}", row.budget, row.task, row.agent, str(row.seeds),
+            final,
             f"{row.final_iqm:.3f} [{lo:.3f}, {hi:.3f}]", auc, modules, str(row.env_steps),
             f"{row.wall_time:.1f}", row.device]
 
 
 def to_markdown(rows: list[Row], baseline: str) -> str:
-    lines = ["# curious_bench leaderboard", "",
-             f"Mean over seeds ± 95 % CI (normal approximation). ▲/▼: better/worse than "
-             f"`{baseline}` (one-tailed Mann-Whitney U over seeds, alpha = 0.01).", "",
+    lines = ["# curious_bench leaderboard", "", notes(baseline), "",
              "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     lines += ["| " + " | ".join(_cells(r)) + " |" for r in rows]
     return "\n".join(lines) + "\n"
@@ -126,12 +181,13 @@ def to_csv(rows: list[Row]) -> str:
     out = io.StringIO()
     writer = csv.writer(out)
     modules = sorted({m for r in rows for m in r.modules})
-    writer.writerow(["protocol", "task", "agent", "seeds", "final", "final_ci95", "final_iqm",
-                     "final_iqm_lo", "final_iqm_hi", "final_mark", "auc", "auc_ci95",
-                     "auc_mark", *[f"final_{m}" for m in modules], "env_steps", "wall_time_s",
-                     "device"])
+    writer.writerow(["protocol", "protocol_version", "budget", "task", "agent", "seeds", "final",
+                     "final_ci95_t", "final_iqm",
+                     "final_iqm_lo", "final_iqm_hi", "final_mark", "auc", "auc_ci95_t",
+                     "auc_mark", *[f"final_{m}" for m in modules], "env_steps",
+                     "cell_wall_time_s", "device"])
     for r in rows:
-        writer.writerow([r.protocol, r.task, r.agent, r.seeds, r.final, r.final_ci, r.final_iqm,
+        writer.writerow([r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final, r.final_ci, r.final_iqm,
                          *r.final_iqm_ci, r.final_mark, r.auc, r.auc_ci, r.auc_mark,
                          *[r.modules.get(m, "") for m in modules], r.env_steps, r.wall_time,
                          r.device])
@@ -142,14 +198,16 @@ def records_csv(trials: list[Trial]) -> str:
     """Every stored epoch of every trial: the records behind the tables."""
     out = io.StringIO()
     writer = csv.writer(out)
-    writer.writerow(["protocol", "task", "agent", "seed", "trial_id", "epoch", "env_steps",
+    writer.writerow(["protocol", "protocol_version", "task", "agent", "seed", "trial_id", "epoch",
+                     "env_steps",
                      "wall_time_s", "success_mean", "success", "competence", "lp", "probs"])
     for t in trials:
         e = t.epochs
         for i in range(e["epoch"].shape[0]):
             per = [" ".join(f"{v:.4g}" for v in e[k][i]) if k in e else ""
                    for k in ("success", "competence", "lp", "probs")]
-            writer.writerow([t.meta["protocol"], t.meta["task"], t.meta["agent"], t.meta["seed"],
+            writer.writerow([t.meta["protocol"], t.meta["protocol_version"], t.meta["task"],
+                             t.meta["agent"], t.meta["seed"],
                              t.meta["trial_id"], int(e["epoch"][i]), int(e["env_steps"][i]),
                              e["wall_time"][i], e["success_mean"][i], *per])
     return out.getvalue()
@@ -165,9 +223,7 @@ def to_html(rows: list[Row], baseline: str, images: list[tuple[str, str]]) -> st
             f"</title><style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:"
             f"collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;font-size:90%}}"
             f"img{{max-width:100%}}</style></head><body><h1>curious_bench leaderboard</h1>"
-            f"<p>Mean over seeds ± 95 % CI (normal approximation). ▲/▼: better/worse than "
-            f"<code>{html.escape(baseline)}</code> (one-tailed Mann-Whitney U over seeds, "
-            f"alpha = 0.01).</p><table><tr>{head}</tr>{body}</table><h2>Figures</h2>{figs}"
+            f"<p>{html.escape(notes(baseline))}</p><table><tr>{head}</tr>{body}</table><h2>Figures</h2>{figs}"
             f"</body></html>\n")
 
 
@@ -184,22 +240,25 @@ def check_writable(out_dir: pathlib.Path) -> None:
                          f"{e.strerror or e}") from None
 
 
-def _figures(trials: list[Trial], out_dir: pathlib.Path) -> list[tuple[str, str]]:
+def _figures(groups: dict[Key, list[Trial]], out_dir: pathlib.Path) -> list[tuple[str, str]]:
+    """One learning-curve figure per (protocol, version, budget, task), one per-module figure
+    per agent there (its first seed)."""
     images = []
-    by_task: dict[tuple[str, str], dict[str, list[Trial]]] = defaultdict(lambda: defaultdict(list))
-    for t in trials:
-        by_task[(t.meta["protocol"], t.meta["task"])][t.meta["agent"]].append(t)
-    for (protocol, task), agents in sorted(by_task.items()):
-        name = f"figures/{protocol}_{task}_curves.png"
-        figures.learning_curves(dict(agents), f"{task} ({protocol})", out_dir / name)
-        images.append((f"{task} ({protocol}): learning curves", name))
+    by_task: dict[Key, dict[str, list[Trial]]] = defaultdict(dict)
+    for key, members in groups.items():
+        by_task[key._replace(agent="")][key.agent] = members
+    for where, agents in sorted(by_task.items()):
+        run_name = f"{where.protocol}-v{where.version}-{where.budget}"
+        label = f"{where.task} ({where.protocol} v{where.version}, budget {where.budget})"
+        name = f"figures/{run_name}_{where.task}_curves.png"
+        figures.learning_curves(agents, label, out_dir / name)
+        images.append((f"{label}: learning curves", name))
         for agent, seeds in sorted(agents.items()):
             run = seeds[0]
-            name = f"figures/{protocol}_{task}_{agent}_seed{run.meta['seed']}_modules.png"
-            figures.module_curves(run, f"{task} ({protocol}), {agent}, seed {run.meta['seed']}",
+            name = f"figures/{run_name}_{where.task}_{agent}_seed{run.meta['seed']}_modules.png"
+            figures.module_curves(run, f"{label}, {agent}, seed {run.meta['seed']}",
                                   out_dir / name)
-            images.append((f"{task} ({protocol}), {agent}, seed {run.meta['seed']}: per module",
-                           name))
+            images.append((f"{label}, {agent}, seed {run.meta['seed']}: per module", name))
     return images
 
 
@@ -214,8 +273,8 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
     if not trials:
         raise ValueError(f"no finished trials in {store_path}"
                          + (f" for protocol {protocol!r}" if protocol else ""))
-    rows = build_rows(trials, baseline)
-    images = _figures(trials, out_dir) if with_figures else []
+    rows = build_rows(trials, baseline)  # refuses repeated seeds before anything is written
+    images = _figures(group(trials), out_dir) if with_figures else []
     paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
              "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}
     paths["md"].write_text(to_markdown(rows, baseline))

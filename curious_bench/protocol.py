@@ -50,6 +50,7 @@ class Protocol:
     agents: tuple[str, ...]
     seeds: tuple[int, ...]
     train: TrainConfig
+    chunk_epochs: int = 1  # epochs per jitted call: checkpoints in between (not in any id)
 
     def cells(self) -> list["CellSpec"]:
         """One cell per (task, agent); the cell's seeds run vmapped in one program."""
@@ -83,7 +84,7 @@ def _protocols() -> dict[str, Protocol]:
                           BUDGETS["quick"]),
         "paper": Protocol("paper", 1, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           ("ModularFetch-4M-v1", "ModularFetch-4M4D-v1"), every_agent,
-                          tuple(range(10)), BUDGETS["paper"]),
+                          tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
     }
 
 
@@ -108,6 +109,11 @@ def validate_cell(cell: CellSpec) -> None:
         raise ValueError("a cell needs at least one seed (got zero seeds)")
     if len(set(cell.seeds)) != len(cell.seeds):
         raise ValueError(f"seeds must be distinct, got {cell.seeds}")
+    achievable = sum(m.achievable for m in tasks.task_config(cell.task_id).modules)
+    if cell.train.n_eval < achievable:  # else some module is never evaluated: no final success
+        raise ValueError(f"n_eval ({cell.train.n_eval}) is smaller than the number of achievable "
+                         f"modules of {cell.task_id} ({achievable}): every module needs an "
+                         "evaluation rollout per epoch")
     transitions = cell.train.buffer_episodes * tasks.task_config(cell.task_id).episode_length
     if cell.train.batch_size > transitions:
         raise ValueError(f"batch_size ({cell.train.batch_size}) is larger than the replay buffer "
@@ -146,6 +152,18 @@ def _digest(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def budget_digest(train: TrainConfig | dict) -> str:
+    """A short hash of a budget (a `TrainConfig`, or its JSON form from a stored config): tells
+    apart runs under one protocol name with different budgets."""
+    return _digest(train if isinstance(train, dict) else _jsonable(train))[:8]
+
+
+def custom_name(protocol: Protocol, train: TrainConfig) -> str:
+    """The protocol name of a run with an overridden budget: `<protocol>-custom-<budget hash>`,
+    so runs with different budgets never share a leaderboard row."""
+    return f"{protocol.name}-custom-{budget_digest(train)}"
+
+
 def trial_id(cell: CellSpec, seed: int) -> str:
     """A hash of the trial's fully resolved config (task, agent, budget, seed, protocol version)."""
     if seed not in cell.seeds:
@@ -166,5 +184,5 @@ def single_cell(task_id: str, agent_name: str, seeds: tuple[int, ...],
         return CellSpec(task_id, agent_name, tuple(seeds), base.train, base.name, base.version)
     # An overridden budget is not the protocol any more: keep it out of the protocol's tables.
     train = dataclasses.replace(base.train, **budget)
-    return CellSpec(task_id, agent_name, tuple(seeds), train, f"{base.name}-custom",
+    return CellSpec(task_id, agent_name, tuple(seeds), train, custom_name(base, train),
                     base.version)

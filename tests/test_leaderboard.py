@@ -1,0 +1,104 @@
+"""Leaderboard grouping, marks and tables from a synthetic store (no training)."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from curious_bench import leaderboard as lb
+from curious_bench import protocol as proto
+from curious_bench import stats
+from curious_bench.store import Store, to_json
+
+BUDGET = proto.BUDGETS["smoke"]
+OTHER_BUDGET = dataclasses.replace(BUDGET, n_epochs=3)
+
+
+def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUDGET,
+           modules=(0.5, 0.5), tag=""):
+    """One finished trial whose last epoch has achievable success `final`."""
+    tid = f"{protocol}-{version}-{proto.budget_digest(budget)}-{agent}-{seed}{tag}"
+    config = {"train": proto._jsonable(budget), "seed": seed, "tag": tag}
+    trial = dict(trial_id=tid, cell_id="c", protocol=protocol, protocol_version=version,
+                 task="PointPush-Standin-v1", agent=agent, seed=seed,
+                 config_json=json.dumps(config), n_epochs=2,
+                 module_names_json='["reach", "push0", "distract0"]',
+                 achievable_json="[true, true, false]", env_steps=200, wall_time=10.0)
+    epochs = [dict(trial_id=tid, epoch=e + 1, env_steps=100 * (e + 1), wall_time=5.0 * (e + 1),
+                   success_mean=final * (e + 1) / 2,
+                   success_json=to_json([*modules, np.nan]), metrics_json="{}")
+              for e in range(2)]
+    store.write_finished([trial], epochs)
+
+
+@pytest.fixture
+def store(tmp_path):
+    with Store(tmp_path / "r.sqlite") as s:
+        yield s
+
+
+def test_different_budgets_and_versions_never_share_a_row(store):
+    for seed in range(3):
+        _trial(store, "curious", seed, 0.5)
+        _trial(store, "curious", seed, 0.9, budget=OTHER_BUDGET)
+        _trial(store, "curious", seed, 0.1, version=2)
+    rows = lb.build_rows(store.trials())
+    assert len(rows) == 3 and all(r.seeds == 3 for r in rows)
+    finals = {(r.version, r.budget): r.final for r in rows}
+    assert finals == {(1, proto.budget_digest(BUDGET)): pytest.approx(0.5),
+                      (1, proto.budget_digest(OTHER_BUDGET)): pytest.approx(0.9),
+                      (2, proto.budget_digest(BUDGET)): pytest.approx(0.1)}
+
+
+def test_a_repeated_seed_in_one_group_is_refused(store):
+    _trial(store, "curious", 0, 0.5)
+    _trial(store, "curious", 0, 0.6, tag="-agent-edited")  # another config, same group and seed
+    with pytest.raises(ValueError, match="seed 0 appears in 2 trials"):
+        lb.build_rows(store.trials())
+
+
+def test_custom_budgets_get_their_own_protocol_name():
+    a = proto.single_cell(proto.STANDIN_TASK, "curious", (0,), n_epochs=3)
+    b = proto.single_cell(proto.STANDIN_TASK, "curious", (0,), n_epochs=4)
+    assert a.protocol.startswith("smoke-custom-") and a.protocol != b.protocol
+    assert proto.single_cell(proto.STANDIN_TASK, "curious", (0,)).protocol == "smoke"
+
+
+def test_marks_say_why_there_is_none(store):
+    for seed in range(3):  # 3 vs 3: even complete separation gives p = 0.05 > 0.01
+        _trial(store, "curious", seed, 0.9)
+        _trial(store, "muvfa-random", seed, 0.1)
+        _trial(store, "her-flat", seed, 0.9, budget=OTHER_BUDGET)  # no baseline at its budget
+    rows = {(r.agent, r.budget): r for r in lb.build_rows(store.trials())}
+    assert rows[("curious", proto.budget_digest(BUDGET))].final_mark == stats.NOT_TESTABLE
+    assert rows[("muvfa-random", proto.budget_digest(BUDGET))].final_mark == "baseline"
+    assert rows[("her-flat", proto.budget_digest(OTHER_BUDGET))].final_mark == lb.NO_BASELINE
+    md = lb.to_markdown(list(rows.values()), lb.DEFAULT_BASELINE)
+    assert "Student-t" in md and "too few seeds for alpha = 0.01" in md
+    assert "cell wall time (s, all seeds, incl. compile)" in md
+
+
+def test_enough_seeds_get_a_mark(store):
+    for seed in range(5):  # 5 vs 5 fully separated: p = 1/252 < 0.01
+        _trial(store, "curious", seed, 0.8 + 0.01 * seed)
+        _trial(store, "muvfa-random", seed, 0.1 + 0.01 * seed)
+    rows = {r.agent: r for r in lb.build_rows(store.trials())}
+    assert rows["curious"].final_mark == "▲" and rows["curious"].auc_mark == "▲"
+
+
+def test_per_module_success_ignores_unevaluated_seeds(store):
+    _trial(store, "curious", 0, 0.5, modules=(0.2, np.nan))
+    _trial(store, "curious", 1, 0.5, modules=(0.4, 0.6))
+    (row,) = lb.build_rows(store.trials())
+    assert row.modules == {"reach": pytest.approx(0.3), "push0": pytest.approx(0.6)}
+
+
+def test_write_draws_one_figure_set_per_budget(store, tmp_path):
+    for seed in range(2):
+        _trial(store, "curious", seed, 0.5)
+        _trial(store, "curious", seed, 0.7, budget=OTHER_BUDGET)
+    paths = lb.write(store.path, tmp_path / "board")
+    curves = sorted((tmp_path / "board" / "figures").glob("*_curves.png"))
+    assert len(curves) == 2
+    assert len(paths["csv"].read_text().splitlines()) == 3  # header + one row per budget
