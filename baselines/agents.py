@@ -36,6 +36,11 @@ class Agent:
         if self.goal_layout not in ("modular", "flat"):
             raise ValueError(f"agent {self.name!r}: goal_layout must be 'modular' or 'flat', "
                              f"got {self.goal_layout!r}")
+        if self.goal_layout == "flat" and self.interest_replay:
+            # Interest replay samples module i's buffer *as module i* (its descriptor); the flat
+            # layout has no module descriptor, so there is nothing to substitute.
+            raise ValueError(f"agent {self.name!r}: interest_replay needs the modular goal "
+                             "layout (the flat layout has no module descriptor)")
 
     def to_dict(self) -> dict:
         """JSON-ready, with the selector's kind spelled out (part of a trial's identity)."""

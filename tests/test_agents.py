@@ -277,3 +277,9 @@ def test_curious_ignores_the_distractor_and_reach_lp_rises():
     assert np.all(lp[:, late, reach].mean(1) > 2 * lp[:, late, push].mean(1)), lp
     assert np.all(records["eval_success"][:, late, reach].mean(1) >= 0.8)
     assert np.all(records["competence"][:, -1, reach] >= 0.8)
+
+
+def test_flat_layout_refuses_interest_replay():
+    with pytest.raises(ValueError, match="interest_replay needs the modular goal layout"):
+        dataclasses.replace(agents.get("her-flat"), name="flat-interest", interest_replay=True)
+    dataclasses.replace(agents.get("curious"), name="modular-interest")  # modular: fine

@@ -8,11 +8,17 @@ from curious_bench import protocol as proto
 from curious_bench.baselines import agents
 
 
-def test_every_protocol_runs_every_registered_agent():
+def test_every_protocol_runs_every_registered_agent(monkeypatch):
+    # A late registration (an agent of the user's own, imported before the run) joins every
+    # protocol; monkeypatch unregisters it afterwards.
+    extra = dataclasses.replace(agents.get("curious"), name="test-late-agent")
+    monkeypatch.setitem(agents._AGENTS, extra.name, extra)
     for name in proto.list_protocols():
         p = proto.get_protocol(name)
+        assert "test-late-agent" in p.agents
         assert set(p.agents) == set(agents.list_agents())
         assert len(p.cells()) == len(p.tasks) * len(p.agents)
+        assert {c.agent_name for c in p.cells()} == set(p.agents)
 
 
 def test_paper_budget_is_spec_section_3():
@@ -63,6 +69,18 @@ def test_batch_must_fit_in_the_buffer():
     with pytest.raises(ValueError, match="larger than the replay buffer"):
         dataclasses.replace(cell, train=budget)
     dataclasses.replace(cell, train=dataclasses.replace(budget, batch_size=400))
+
+
+def test_every_achievable_module_needs_an_evaluation_rollout():
+    cell = proto.get_protocol("smoke").cells()[0]  # the stand-in: 2 achievable modules
+    with pytest.raises(ValueError, match=r"n_eval \(1\) is smaller than the number of achievable"):
+        dataclasses.replace(cell, train=dataclasses.replace(cell.train, n_eval=1))
+    dataclasses.replace(cell, train=dataclasses.replace(cell.train, n_eval=2))
+
+
+def test_paper_protocol_checkpoints_every_10_epochs():
+    assert proto.get_protocol("paper").chunk_epochs == 10
+    assert proto.get_protocol("smoke").chunk_epochs == 1
 
 
 def test_unknown_protocol():
