@@ -9,6 +9,7 @@ goals are laid out for the networks, and its DDPG hyperparameters. The training 
 
 from __future__ import annotations
 
+from curious_bench.errors import UserError
 import dataclasses
 import importlib
 import importlib.metadata
@@ -31,15 +32,15 @@ class Agent:
 
     def __post_init__(self):
         if not 0.0 <= self.self_eval_p < 1.0:
-            raise ValueError(f"agent {self.name!r}: self_eval_p must be in [0, 1), "
+            raise UserError(f"agent {self.name!r}: self_eval_p must be in [0, 1), "
                              f"got {self.self_eval_p}")
         if self.goal_layout not in ("modular", "flat"):
-            raise ValueError(f"agent {self.name!r}: goal_layout must be 'modular' or 'flat', "
+            raise UserError(f"agent {self.name!r}: goal_layout must be 'modular' or 'flat', "
                              f"got {self.goal_layout!r}")
         if self.goal_layout == "flat" and self.interest_replay:
             # Interest replay samples module i's buffer *as module i* (its descriptor); the flat
             # layout has no module descriptor, so there is nothing to substitute.
-            raise ValueError(f"agent {self.name!r}: interest_replay needs the modular goal "
+            raise UserError(f"agent {self.name!r}: interest_replay needs the modular goal "
                              "layout (the flat layout has no module descriptor)")
 
     def to_dict(self) -> dict:
@@ -79,7 +80,7 @@ def load_plugins() -> None:
         try:
             importlib.import_module(name)
         except ImportError as e:
-            raise ValueError(f"cannot import agent module {name!r} ({PLUGIN_GROUP} entry point "
+            raise UserError(f"cannot import agent module {name!r} ({PLUGIN_GROUP} entry point "
                              f"or ${PLUGIN_ENV}): {e}") from e
 
 
@@ -88,7 +89,7 @@ def get(name: str) -> Agent:
     try:
         return _AGENTS[name]
     except KeyError:
-        raise ValueError(f"unknown agent {name!r}; registered agents: "
+        raise UserError(f"unknown agent {name!r}; registered agents: "
                          f"{', '.join(_AGENTS)}") from None
 
 

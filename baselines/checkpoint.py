@@ -33,10 +33,12 @@ import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 
+from curious_bench.errors import UserError
+
 _STATE, _META = "state", "metadata"
 
 
-class CheckpointError(ValueError):
+class CheckpointError(UserError):
     """A missing, unreadable or mismatching checkpoint."""
 
 

@@ -1,6 +1,7 @@
 """The `curious-bench` command line (tyro subcommands): run, leaderboard, scaling, list, render.
 
-Every bad input exits with status 2 and one line on stderr: `curious-bench: error: <reason>`.
+Every bad input (a `curious_bench.errors.UserError`) exits with status 2 and one line on stderr:
+`curious-bench: error: <reason>`. Anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -11,12 +12,14 @@ import pathlib
 import sys
 from typing import Literal
 
+from curious_bench.errors import UserError
+
 DEFAULT_STORE = "results/results.sqlite"
 DEFAULT_WORK_DIR = "results"
 JAX_CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"
 
 
-class CliError(ValueError):
+class CliError(UserError):
     """A bad input: reported as one line, exit status 2."""
 
 
@@ -216,14 +219,12 @@ COMMANDS = {"run": run, "leaderboard": leaderboard, "scaling": scaling, "list": 
 def main(argv: list[str] | None = None) -> int:
     import tyro
 
-    from curious_bench.store import StoreError
-
     try:
         tyro.extras.subcommand_cli_from_dict(
             COMMANDS, prog="curious-bench", args=argv,
             description="curious_bench: every agent on every task under one protocol.")
-    except (CliError, StoreError, ValueError, KeyError, ImportError) as e:
-        reason = e.args[0] if e.args else type(e).__name__
+    except UserError as e:  # bad input only: a bug (any other exception) shows its traceback
+        reason = (str(e).splitlines() or [type(e).__name__])[0]
         print(f"curious-bench: error: {reason}", file=sys.stderr)
         return 2
     return 0

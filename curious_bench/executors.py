@@ -11,6 +11,7 @@ the store as it arrives, so an executor never touches the store.
 
 from __future__ import annotations
 
+from curious_bench.errors import UserError
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Protocol
 
@@ -36,10 +37,10 @@ def get_executor(name: str = "local", address: str | None = None) -> Executor:
     """"local" or "ray" (`address`: the Ray cluster's address, passed to `RayExecutor`)."""
     if name == "local":
         if address is not None:
-            raise ValueError("--address is only for --executor ray")
+            raise UserError("--address is only for --executor ray")
         return LocalExecutor()
     if name == "ray":
         from curious_bench.ray_executor import RayExecutor  # lazy: ray is an optional extra
 
         return RayExecutor(address)
-    raise ValueError(f"unknown executor {name!r}; executors: {', '.join(EXECUTORS)}")
+    raise UserError(f"unknown executor {name!r}; executors: {', '.join(EXECUTORS)}")

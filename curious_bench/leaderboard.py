@@ -13,6 +13,7 @@ tables are written as `records.csv`.
 
 from __future__ import annotations
 
+from curious_bench.errors import UserError
 import csv
 import dataclasses
 import html
@@ -82,7 +83,7 @@ def group(trials: list[Trial]) -> dict[Key, list[Trial]]:
         repeated = sorted({s for s in seeds if seeds.count(s) > 1})
         if repeated:
             ids = [t.meta["trial_id"] for t in members if int(t.meta["seed"]) == repeated[0]]
-            raise ValueError(
+            raise UserError(
                 f"{key.protocol} v{key.version} (budget {key.budget}), {key.task}, {key.agent}: "
                 f"seed {repeated[0]} appears in {len(ids)} trials ({', '.join(ids)}) whose "
                 "configs differ (a task or agent changed without a protocol version bump?); "
@@ -236,7 +237,7 @@ def check_writable(out_dir: pathlib.Path) -> None:
         probe.write_text("")
         probe.unlink()
     except OSError as e:
-        raise ValueError(f"cannot write to output directory {out_dir}: "
+        raise UserError(f"cannot write to output directory {out_dir}: "
                          f"{e.strerror or e}") from None
 
 
@@ -271,7 +272,7 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
     with Store(store_path, create=False) as store:
         trials = store.trials(protocol)
     if not trials:
-        raise ValueError(f"no finished trials in {store_path}"
+        raise UserError(f"no finished trials in {store_path}"
                          + (f" for protocol {protocol!r}" if protocol else ""))
     rows = build_rows(trials, baseline)  # refuses repeated seeds before anything is written
     images = _figures(group(trials), out_dir) if with_figures else []

@@ -12,6 +12,7 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
 
 from __future__ import annotations
 
+from curious_bench.errors import UserError
 import dataclasses
 import enum
 import hashlib
@@ -95,28 +96,28 @@ def list_protocols() -> list[str]:
 def get_protocol(name: str) -> Protocol:
     protocols = _protocols()
     if name not in protocols:
-        raise ValueError(f"unknown protocol {name!r}; protocols: {', '.join(protocols)}")
+        raise UserError(f"unknown protocol {name!r}; protocols: {', '.join(protocols)}")
     return protocols[name]
 
 
 def validate_cell(cell: CellSpec) -> None:
     """Clear one-line errors for what would otherwise fail deep inside a compile."""
     if cell.task_id not in tasks.list_tasks():
-        raise ValueError(f"unknown task {cell.task_id!r}; registered tasks: "
+        raise UserError(f"unknown task {cell.task_id!r}; registered tasks: "
                          f"{', '.join(tasks.list_tasks())}")
     agent_registry.get(cell.agent_name)  # raises ValueError naming the registered agents
     if not cell.seeds:
-        raise ValueError("a cell needs at least one seed (got zero seeds)")
+        raise UserError("a cell needs at least one seed (got zero seeds)")
     if len(set(cell.seeds)) != len(cell.seeds):
-        raise ValueError(f"seeds must be distinct, got {cell.seeds}")
+        raise UserError(f"seeds must be distinct, got {cell.seeds}")
     achievable = sum(m.achievable for m in tasks.task_config(cell.task_id).modules)
     if cell.train.n_eval < achievable:  # else some module is never evaluated: no final success
-        raise ValueError(f"n_eval ({cell.train.n_eval}) is smaller than the number of achievable "
+        raise UserError(f"n_eval ({cell.train.n_eval}) is smaller than the number of achievable "
                          f"modules of {cell.task_id} ({achievable}): every module needs an "
                          "evaluation rollout per epoch")
     transitions = cell.train.buffer_episodes * tasks.task_config(cell.task_id).episode_length
     if cell.train.batch_size > transitions:
-        raise ValueError(f"batch_size ({cell.train.batch_size}) is larger than the replay buffer "
+        raise UserError(f"batch_size ({cell.train.batch_size}) is larger than the replay buffer "
                          f"({cell.train.buffer_episodes} episodes = {transitions} transitions)")
 
 

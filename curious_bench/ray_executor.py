@@ -24,6 +24,7 @@ its workers on a trusted network (or behind a firewall/VPN) and never expose the
 
 from __future__ import annotations
 
+from curious_bench.errors import UserError
 import os
 import sys
 from typing import Any, Callable, Iterable, Iterator
@@ -38,7 +39,7 @@ def import_ray():
     try:
         import ray
     except ImportError:
-        raise ImportError(INSTALL_HINT) from None
+        raise UserError(INSTALL_HINT) from None
     return ray
 
 
@@ -64,7 +65,7 @@ def init_kwargs(address: str) -> dict[str, Any]:
     if address == "local":
         return dict(address="local", _node_ip_address="127.0.0.1", include_dashboard=False)
     if not address:
-        raise ValueError("the Ray executor needs --address: auto, HOST:PORT or local")
+        raise UserError("the Ray executor needs --address: auto, HOST:PORT or local")
     return dict(address=address)
 
 
@@ -101,9 +102,9 @@ class RayExecutor:
     def __init__(self, address: str, max_retries: int = 2, num_cpus: float = 1,
                  num_gpus: float = 0, runtime_env: dict | None = None):
         if max_retries < 0:
-            raise ValueError(f"max_retries must be >= 0, got {max_retries}")
+            raise UserError(f"max_retries must be >= 0, got {max_retries}")
         if num_cpus < 0 or num_gpus < 0:
-            raise ValueError(f"num_cpus and num_gpus must be >= 0, got {num_cpus}, {num_gpus}")
+            raise UserError(f"num_cpus and num_gpus must be >= 0, got {num_cpus}, {num_gpus}")
         kwargs = init_kwargs(address)
         if is_loopback(address):
             bind_loopback()  # before `ray` is imported

@@ -6,6 +6,7 @@ against the stored cell id, so the checkpoint found is the one this trial wrote.
 
 from __future__ import annotations
 
+from curious_bench.errors import UserError
 import json
 import pathlib
 
@@ -25,7 +26,7 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
         rows = [m for m in store.trial_meta(status="finished") + store.trial_meta(status="running")
                 if m["trial_id"] == trial]
         if not rows:
-            raise ValueError(f"no trial {trial!r} in {store_path}")
+            raise UserError(f"no trial {trial!r} in {store_path}")
         meta = rows[0]
         siblings = [m for m in store.trial_meta(status="finished") +
                     store.trial_meta(status="running") if m["cell_id"] == meta["cell_id"]]
@@ -35,7 +36,7 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
     cell = CellSpec(meta["task"], meta["agent"], seeds, TrainConfig(**budget), meta["protocol"],
                     meta["protocol_version"])
     if cell_id(cell) != meta["cell_id"]:
-        raise ValueError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
+        raise UserError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
                          "registry changed since it ran)")
     return cell, meta["seed"]
 
@@ -44,9 +45,9 @@ def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_see
     cell, seed = cell_of_trial(store_path, trial)
     env = tasks.make(cell.task_id)
     if not hasattr(env.config, "n_cubes"):
-        raise ValueError(f"task {cell.task_id} has no scene to render (a stand-in task)")
+        raise UserError(f"task {cell.task_id} has no scene to render (a stand-in task)")
     if not 0 <= module < env.num_modules:
-        raise ValueError(f"module must be in [0, {env.num_modules}), got {module}")
+        raise UserError(f"module must be in [0, {env.num_modules}), got {module}")
     agent = agents.get(cell.agent_name)
     trainer = train.make_train(env, cell.train, agent)
     directory = pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)

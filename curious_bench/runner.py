@@ -13,6 +13,7 @@ in one transaction as it arrives, and then prunes the cell's checkpoints to the 
 
 from __future__ import annotations
 
+from curious_bench.errors import UserError
 import dataclasses
 import functools
 import importlib.metadata
@@ -200,7 +201,7 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     from curious_bench.baselines import checkpoint
 
     if chunk_epochs < 1:
-        raise ValueError(f"chunk_epochs must be >= 1, got {chunk_epochs}")
+        raise UserError(f"chunk_epochs must be >= 1, got {chunk_epochs}")
     env = tasks.make(cell.task_id)
     trainer = train.make_train(env, cell.train, agents.get(cell.agent_name))
     cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)

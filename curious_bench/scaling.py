@@ -22,6 +22,7 @@ peak memory) and their figures.
 
 from __future__ import annotations
 
+from curious_bench.errors import UserError
 import csv
 import dataclasses
 import io
@@ -108,7 +109,7 @@ def list_studies() -> list[str]:
 def get_study(name: str) -> Study:
     studies = _studies()
     if name not in studies:
-        raise ValueError(f"unknown scaling study {name!r}; studies: {', '.join(studies)}")
+        raise UserError(f"unknown scaling study {name!r}; studies: {', '.join(studies)}")
     return studies[name]
 
 

@@ -24,6 +24,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from curious_bench.errors import UserError
+
 APPLICATION_ID = 0x43424E43  # "CBNC": curious_bench
 SCHEMA_VERSION = 1
 _SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -54,7 +56,7 @@ EPOCH_FIELDS = ("trial_id", "epoch", "env_steps", "wall_time", "success_mean", "
                 "competence_json", "lp_json", "probs_json", "metrics_json")
 
 
-class StoreError(ValueError):
+class StoreError(UserError):
     """The file is not a curious_bench results store (or cannot be used as one)."""
 
 

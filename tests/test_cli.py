@@ -1,11 +1,13 @@
 """The curious-bench CLI: the smoke protocol end to end, kill-and-rerun, and bad inputs.
 
 One module fixture runs the smoke protocol in a subprocess, kills it once the first cell is in
-the store, and reruns it; every test then reads that one store (JAX's persistent compile cache,
+the store (or, should the run have finished by then, runs it again from scratch and kills it as
+soon as it has started), and reruns it; every test then reads that one store (JAX's persistent compile cache,
 shared with the subprocess, makes reruns of this file fast).
 """
 
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -23,12 +25,12 @@ SMOKE = proto.get_protocol("smoke")
 N_SEEDS = len(SMOKE.seeds)
 
 
-def _finished(store_path):
+def _finished(store_path, status="finished"):
     if not store_path.exists():
         return {}
     try:
         con = sqlite3.connect(f"file:{store_path}?mode=ro", uri=True)
-        rows = con.execute("SELECT trial_id, wall_time FROM trials WHERE status = 'finished'")
+        rows = con.execute("SELECT trial_id, wall_time FROM trials WHERE status = ?", [status])
         out = dict(rows.fetchall())
         con.close()
         return out
@@ -36,22 +38,35 @@ def _finished(store_path):
         return {}
 
 
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    root = tmp_path_factory.mktemp("smoke")
-    store, work = root / "results.sqlite", root / "work"
-    argv = ["run", "--protocol", "smoke", "--store", str(store), "--work-dir", str(work)]
+def _run_and_kill(argv, store, ready):
+    """Start `curious-bench run` in a child; SIGKILL it once `ready()` holds. Returns (finished
+    trials at the kill, whether it was still running, its stderr)."""
     child = subprocess.Popen([sys.executable, "-m", "curious_bench.cli", *argv],
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 600
-    while len(_finished(store)) < N_SEEDS and child.poll() is None and time.time() < deadline:
-        time.sleep(0.5)
+    while not ready() and child.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
     before = _finished(store)
     killed = child.poll() is None
     if killed:
         os.kill(child.pid, signal.SIGKILL)
     child.wait()
-    assert len(before) >= N_SEEDS, child.stderr.read().decode()[-2000:]
+    return before, killed, child.stderr.read().decode()[-2000:]
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("smoke")
+    store, work = root / "results.sqlite", root / "work"
+    argv = ["run", "--protocol", "smoke", "--store", str(store), "--work-dir", str(work)]
+    before, killed, err = _run_and_kill(argv, store, lambda: len(_finished(store)) >= N_SEEDS)
+    assert len(before) >= N_SEEDS, err
+    if not killed:  # it finished before the kill: start over, and kill it while it trains
+        store.unlink()
+        shutil.rmtree(work)
+        before, killed, err = _run_and_kill(argv, store,
+                                            lambda: len(_finished(store, "running")) > 0)
+        assert killed and len(before) < N_SEEDS * len(SMOKE.cells()), err
     assert cli.main(argv) == 0
     return dict(store=store, work=work, root=root, before=before, killed=killed)
 
@@ -136,6 +151,23 @@ def test_unwritable_output_directory(capsys, smoke_run, tmp_path):
     blocker.write_text("")
     _one_line_error(capsys, ["leaderboard", "--store", str(smoke_run["store"]), "--out-dir",
                              str(blocker / "board")], "cannot write to output directory")
+
+
+def test_errors_print_their_first_line_only(capsys, monkeypatch):
+    def bad_input() -> None:
+        raise cli.CliError("the first line\nand details nobody asked for")
+
+    monkeypatch.setitem(cli.COMMANDS, "list", bad_input)
+    _one_line_error(capsys, ["list"], "the first line")
+
+
+def test_a_bug_keeps_its_traceback(monkeypatch):
+    def buggy() -> None:
+        return {}["missing"]
+
+    monkeypatch.setitem(cli.COMMANDS, "list", buggy)
+    with pytest.raises(KeyError, match="missing"):
+        cli.main(["list"])
 
 
 def test_console_script_exits_nonzero():
