@@ -67,6 +67,7 @@ class Study:
     seeds: tuple[int, ...]
     train: TrainConfig
     baseline: str = BASELINE
+    chunk_epochs: int = 1  # epochs per jitted call, checkpoints in between (in no id)
 
     @property
     def protocol(self) -> str:
@@ -98,7 +99,7 @@ def _studies() -> dict[str, Study]:
         "full": Study("full", 1, "both series to 16 / 13 modules, 10 seeds, paper budget",
                       tuple(distractor_point(d) for d in range(13))
                       + tuple(achievable_point(n) for n in range(1, 14)),
-                      COMPARED, tuple(range(10)), BUDGETS["paper"]),
+                      COMPARED, tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
     }
 
 
@@ -117,6 +118,7 @@ def run(study: Study, store: Store, work_dir: str, executor=None, **kwargs):
     """Run the study's unfinished cells (`runner.run_cells`: skip finished, store as they come)."""
     from curious_bench.runner import run_cells
 
+    kwargs.setdefault("chunk_epochs", study.chunk_epochs)
     return run_cells(study.cells(), store, work_dir, executor, **kwargs)
 
 
