@@ -68,8 +68,8 @@ def run(protocol: str = "smoke", task: tuple[str, ...] | None = None,
         agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
         n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
         executor: Literal["local", "ray"] = "local", address: str | None = None,
-        chunk_epochs: int | None = None, n_epochs: int | None = None, cycles_per_epoch: int | None = None,
-        n_updates: int | None = None, n_envs: int | None = None, batch_size: int | None = None,
+        chunk_epochs: int | None = None, n_epochs: int | None = None,
+        cycles_per_epoch: int | None = None, n_updates: int | None = None, n_envs: int | None = None, batch_size: int | None = None,
         buffer_episodes: int | None = None, n_eval: int | None = None) -> None:
     """Run a protocol (every task x agent x seed), or a part of it, into the results store.
 

@@ -188,8 +188,8 @@ def to_csv(rows: list[Row]) -> str:
                      "auc_mark", *[f"final_{m}" for m in modules], "env_steps",
                      "cell_wall_time_s", "device"])
     for r in rows:
-        writer.writerow([r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final, r.final_ci, r.final_iqm,
-                         *r.final_iqm_ci, r.final_mark, r.auc, r.auc_ci, r.auc_mark,
+        writer.writerow([r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final,
+                         r.final_ci, r.final_iqm, *r.final_iqm_ci, r.final_mark, r.auc, r.auc_ci, r.auc_mark,
                          *[r.modules.get(m, "") for m in modules], r.env_steps, r.wall_time,
                          r.device])
     return out.getvalue()
@@ -224,7 +224,8 @@ def to_html(rows: list[Row], baseline: str, images: list[tuple[str, str]]) -> st
             f"</title><style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:"
             f"collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;font-size:90%}}"
             f"img{{max-width:100%}}</style></head><body><h1>curious_bench leaderboard</h1>"
-            f"<p>{html.escape(notes(baseline))}</p><table><tr>{head}</tr>{body}</table><h2>Figures</h2>{figs}"
+            f"<p>{html.escape(notes(baseline))}</p><table><tr>{head}</tr>{body}</table>"
+            f"<h2>Figures</h2>{figs}"
             f"</body></html>\n")
 
 

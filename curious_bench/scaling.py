@@ -248,7 +248,8 @@ def results_markdown(study: Study, rows: list[dict]) -> str:
 
 def cost_markdown(rows: list[dict]) -> str:
     head = ("| series | modules | task | agent | seeds | env steps/s | compile s | wall s | "
-            "peak memory so far MiB (process or device) | device |\n|---|---|---|---|---|---|---|---|---|---|\n")
+            "peak memory so far MiB (process or device) | device |\n"
+            "|---|---|---|---|---|---|---|---|---|---|\n")
     body = "".join(
         f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {r['seeds']} | "
         f"{r['env_steps_per_s']:.0f} | {r['compile_s']:.1f} | {r['wall_s']:.1f} | "

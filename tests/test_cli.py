@@ -2,8 +2,8 @@
 
 One module fixture runs the smoke protocol in a subprocess, kills it once the first cell is in
 the store (or, should the run have finished by then, runs it again from scratch and kills it as
-soon as it has started), and reruns it; every test then reads that one store (JAX's persistent compile cache,
-shared with the subprocess, makes reruns of this file fast).
+soon as it has started), and reruns it; every test then reads that one store (JAX's persistent
+compile cache, shared with the subprocess, makes reruns of this file fast).
 """
 
 import os
