@@ -173,13 +173,17 @@ def result_rows(study: Study, trials: list[Trial]) -> list[dict]:
 
 
 def steps_per_second(trials: list[Trial]) -> float:
-    """Training env steps/s of a cell (its seeds run in one program): the steps between its
-    first and last epoch over the wall time between them, so neither compilation nor an
-    interrupted earlier call counts. A one-epoch cell falls back to wall minus compile time."""
+    """Training env steps/s of a cell (its seeds run in one program): the steps after its first
+    chunk over the wall time after it, so neither compilation nor an interrupted earlier call
+    counts. Every epoch of a chunk records the chunk's end time (`runner.run_cell`), so the
+    steps are counted from the first chunk's last epoch (the last one with the first wall
+    time). A one-chunk cell falls back to its steps over wall minus compile time."""
     epochs, meta, n_seeds = trials[0].epochs, trials[0].meta, len(trials)
-    steps, wall = epochs.get("env_steps", ()), epochs.get("wall_time", ())
-    if len(steps) >= 2 and wall[-1] > wall[0]:
-        return float((steps[-1] - steps[0]) * n_seeds / (wall[-1] - wall[0]))
+    steps = np.asarray(epochs.get("env_steps", ()), float)
+    wall = np.asarray(epochs.get("wall_time", ()), float)
+    if wall.size >= 2 and wall[-1] > wall[0]:
+        i0 = int(np.flatnonzero(wall == wall[0])[-1])  # the first chunk's last epoch
+        return float((steps[-1] - steps[i0]) * n_seeds / (wall[-1] - wall[0]))
     run_time = meta["wall_time"] - meta["compile_time"]
     return float(meta["env_steps"] * n_seeds / run_time) if run_time > 0 else float("nan")
 

@@ -71,6 +71,34 @@ def test_tables_give_means_cis_marks_and_cost():
     assert scaling.to_csv(rows, scaling.RESULT_COLUMNS).count("\n") == 1 + len(rows)
 
 
+def chunked_trial(study, seed, chunks, steps_per_epoch=1000, compile_time=4.0, chunk_s=2.0):
+    """A trial whose epochs ran in chunks of the given lengths: every epoch of a chunk has the
+    chunk's end time, as `runner.run_cell` records it."""
+    trial = fake_trial(study, study.points[0].task_id, "curious", seed, np.zeros(sum(chunks)),
+                       wall=compile_time + chunk_s * len(chunks), compile_time=compile_time,
+                       steps=steps_per_epoch)
+    ends = compile_time + chunk_s * np.arange(1, len(chunks) + 1)
+    trial.epochs["wall_time"] = np.repeat(ends, chunks)
+    trial.meta["env_steps"] = steps_per_epoch * sum(chunks)  # per seed, at the last epoch
+    return trial
+
+
+@pytest.mark.parametrize("chunks", [(1, 1, 1), (3, 3, 3), (4, 4, 2), (5, 1)])
+def test_steps_per_second_counts_only_the_steps_after_the_first_chunk(chunks):
+    study = scaling.get_study("smoke")
+    trials = [chunked_trial(study, s, chunks) for s in range(2)]
+    # After the first chunk's end: the later chunks' epochs, 2 s per chunk, 2 seeds
+    expected = 1000 * sum(chunks[1:]) * 2 / (2.0 * (len(chunks) - 1))
+    assert scaling.steps_per_second(trials) == pytest.approx(expected)
+
+
+def test_steps_per_second_of_one_chunk_falls_back_to_wall_minus_compile():
+    study = scaling.get_study("smoke")
+    trials = [chunked_trial(study, s, (5,)) for s in range(3)]  # 5 epochs, all at t = 6 s
+    # 5 epochs of 1000 steps, 3 seeds, in 6 s wall minus 4 s compile
+    assert scaling.steps_per_second(trials) == pytest.approx(5 * 1000 * 3 / 2.0)
+
+
 def test_unknown_study_is_a_one_line_error(capsys):
     assert cli_main(["scaling", "--study", "nope"]) == 2
     assert "unknown scaling study 'nope'" in capsys.readouterr().err
