@@ -4,9 +4,12 @@
 in the order they complete (`ray.wait`), so the driver (`runner.run_cells`) writes each one into
 the one results store as it arrives. The store never leaves the driver: tasks return picklable
 results and touch no shared state, and the driver's skip logic means finished cells are never
-sent again. A task whose worker raises or dies is retried up to `max_retries` times; a retried
-cell resumes from its latest checkpoint under the work directory (which must be a path every
-node can reach, e.g. a shared file system, for that resume to find it).
+sent again. A task whose worker raises or dies is retried up to `max_retries` times, except for
+a `UserError` (bad input fails the same way every time): it comes back as a value and is raised
+on the driver at once. A retried cell resumes from its latest checkpoint under the work
+directory (which must be a path every node can reach, e.g. a shared file system, for that resume
+to find it). When a task fails for good, the results that had already finished are yielded
+first, so the driver stores them before the error reaches it.
 
 Resources, one task per cell: `num_cpus` (default 1) and `num_gpus` (default 0) are the Ray
 resources each task reserves, so a node runs at most cores / num_cpus cells at a time. XLA's CPU
@@ -24,13 +27,18 @@ its workers on a trusted network (or behind a firewall/VPN) and never expose the
 
 from __future__ import annotations
 
+from curious_bench.baselines.agents import PLUGIN_ENV
 from curious_bench.errors import UserError
+import dataclasses
 import os
 import sys
 from typing import Any, Callable, Iterable, Iterator
 
 INSTALL_HINT = "the Ray executor needs Ray: pip install 'curious-bench[ray]'"
 CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"  # forwarded to workers (see cli.enable_compile_cache)
+# Forwarded from the driver's environment: the compile cache, and agent modules to import (a
+# worker must register the same plugin agents as the driver to build the cells it gets).
+FORWARDED_ENV = (CACHE_ENV, PLUGIN_ENV)
 LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"  # "0": Ray keeps a 127.0.0.1 node address
 
 
@@ -43,21 +51,81 @@ def import_ray():
     return ray
 
 
+@dataclasses.dataclass(frozen=True)
+class NotRetried:
+    """A task's `UserError`, returned rather than raised so that Ray does not retry it."""
+
+    error: UserError
+
+
 def call_in_worker(fn: Callable[[Any], Any], item: Any) -> Any:
     """What each Ray task runs: enable JAX's persistent compile cache (as the CLI does, so a
     node compiles each cell's program once, not once per retry or rerun), then `fn(item)`."""
     from curious_bench.cli import enable_compile_cache
 
     enable_compile_cache()
-    return fn(item)
+    try:
+        return fn(item)
+    except UserError as e:  # deterministic: a retry would fail the same way
+        return NotRetried(e)
 
 
 def worker_env(num_gpus: float) -> dict[str, str]:
     """Environment variables every worker of this executor gets."""
-    env = {k: os.environ[k] for k in (CACHE_ENV,) if k in os.environ}
+    env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
     if 0 < num_gpus < 1:  # several cells share one card: no process may preallocate most of it
         env["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
     return env
+
+
+def merge_runtime_env(runtime_env: dict | None, env: dict[str, str]) -> dict:
+    """The caller's Ray `runtime_env` with `env` added to its "env_vars"; where both set a
+    variable, the caller's value wins (it was asked for explicitly)."""
+    merged = dict(runtime_env or {})
+    env_vars = {**env, **merged.get("env_vars", {})}
+    if env_vars:
+        merged["env_vars"] = env_vars
+    return merged
+
+
+def _value(ray, ref) -> Any:
+    """A finished task's result; its error (raised, or a returned `NotRetried`) is raised."""
+    value = ray.get(ref)
+    if isinstance(value, NotRetried):
+        raise value.error
+    return value
+
+
+def _finished_values(ray, refs: list) -> tuple[list, list]:
+    """(values of the tasks among `refs` that have already succeeded, refs not finished)."""
+    ready, rest = ray.wait(refs, num_returns=len(refs), timeout=0) if refs else ([], [])
+    values = []
+    for ref in ready:
+        try:
+            values.append(_value(ray, ref))
+        except Exception:  # noqa: BLE001 - the first failure is the one reported
+            pass
+    return values, rest
+
+
+def as_completed(ray, refs: list) -> Iterator[Any]:
+    """Yield each task's result as it finishes. When one fails for good, the results that had
+    already finished are yielded first, then its error is raised; the tasks still pending are
+    cancelled then (and when the caller stops iterating)."""
+    pending = list(refs)
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            try:
+                value = _value(ray, done[0])
+            except Exception:
+                finished, pending = _finished_values(ray, pending)
+                yield from finished
+                raise
+            yield value
+    finally:
+        for ref in pending:
+            ray.cancel(ref)
 
 
 def init_kwargs(address: str) -> dict[str, Any]:
@@ -111,8 +179,7 @@ class RayExecutor:
         self.ray = import_ray()
         self.address, self.max_retries = address, max_retries
         self.num_cpus, self.num_gpus = num_cpus, num_gpus
-        env = worker_env(num_gpus)
-        self.runtime_env = dict(runtime_env or {}, **({"env_vars": env} if env else {}))
+        self.runtime_env = merge_runtime_env(runtime_env, worker_env(num_gpus))
         self._owns_ray = not self.ray.is_initialized()
         if self._owns_ray:
             # Whoever reaches a Ray cluster can run code on it: trusted networks only.
@@ -125,18 +192,10 @@ class RayExecutor:
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         """Submit every item at once (Ray queues what the cluster cannot run yet); yield each
-        result as soon as its task finishes. A task that still fails after its retries raises
-        here, after every result that arrived before it was yielded; the tasks still pending
-        are then cancelled (as when the caller stops iterating)."""
+        result as soon as its task finishes (see `as_completed`: a task that still fails after
+        its retries raises here, after every result that had finished)."""
         fn_ref = self.ray.put(fn)
-        pending = [self._task.remote(fn_ref, item) for item in items]
-        try:
-            while pending:
-                done, pending = self.ray.wait(pending, num_returns=1)
-                yield self.ray.get(done[0])
-        finally:
-            for ref in pending:
-                self.ray.cancel(ref)
+        yield from as_completed(self.ray, [self._task.remote(fn_ref, item) for item in items])
 
     def close(self) -> None:
         """Disconnect from the cluster if this executor connected (a cluster it joined stays)."""

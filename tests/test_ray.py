@@ -9,7 +9,9 @@ import sys
 import pytest
 import ray
 
-from curious_bench import scaling
+from curious_bench import ray_executor, scaling
+from curious_bench.baselines.agents import PLUGIN_ENV
+from curious_bench.errors import UserError
 from curious_bench.executors import LocalExecutor
 from curious_bench.ray_executor import RayExecutor
 from curious_bench.store import Store
@@ -24,6 +26,15 @@ def fail_first_time(marker: str) -> str:
     if not path.exists():
         path.write_text("failed once")
         raise RuntimeError(f"first attempt for {path.name} fails")
+    return path.name
+
+
+def bad_input_first_time(marker: str) -> str:
+    """Like `fail_first_time`, with the `UserError` that bad input raises."""
+    path = pathlib.Path(marker)
+    if not path.exists():
+        path.write_text("failed once")
+        raise UserError(f"bad input {path.name}")
     return path.name
 
 
@@ -86,3 +97,72 @@ def test_bad_arguments_are_value_errors():
         RayExecutor("local", max_retries=-1)
     with pytest.raises(ValueError, match="address"):
         RayExecutor("")
+
+
+def test_a_user_error_is_not_retried(executor, tmp_path):
+    # max_retries=1 would make a second attempt succeed: the error must come back from the first
+    with pytest.raises(UserError, match="bad input u0"):
+        list(executor.map(bad_input_first_time, [str(tmp_path / "u0")]))
+
+
+def test_workers_get_the_cache_and_agent_module_variables(monkeypatch):
+    monkeypatch.setenv(ray_executor.CACHE_ENV, "/cache")
+    monkeypatch.setenv(PLUGIN_ENV, "my_agents")
+    assert ray_executor.worker_env(0) == {ray_executor.CACHE_ENV: "/cache", PLUGIN_ENV: "my_agents"}
+    assert ray_executor.worker_env(0.5)["XLA_PYTHON_CLIENT_PREALLOCATE"] == "false"
+
+
+def test_a_callers_runtime_env_is_merged_not_replaced():
+    caller = {"pip": ["x"], "env_vars": {"A": "caller", "B": "b"}}
+    merged = ray_executor.merge_runtime_env(caller, {"A": "ours", "C": "c"})
+    assert merged == {"pip": ["x"], "env_vars": {"A": "caller", "B": "b", "C": "c"}}
+    assert caller == {"pip": ["x"], "env_vars": {"A": "caller", "B": "b"}}  # not modified
+    assert ray_executor.merge_runtime_env(None, {}) == {}
+    assert ray_executor.merge_runtime_env({"pip": ["x"]}, {"C": "c"}) == {
+        "pip": ["x"], "env_vars": {"C": "c"}}
+
+
+class FakeRef:
+    def __init__(self, value=None, error=None, ready=True):
+        self.value, self.error, self.ready = value, error, ready
+
+
+class FakeRay:
+    """`wait`/`get`/`cancel` over refs that are finished or not, as Ray orders them: the ready
+    ones in input order."""
+
+    def __init__(self):
+        self.cancelled = []
+
+    def wait(self, refs, num_returns=1, timeout=None):
+        ready = [r for r in refs if r.ready][:num_returns]
+        assert ready or timeout == 0, "the fake cannot block"
+        return ready, [r for r in refs if r not in ready]
+
+    def get(self, ref):
+        if ref.error is not None:
+            raise ref.error
+        return ref.value
+
+    def cancel(self, ref):
+        self.cancelled.append(ref)
+
+
+def test_results_that_finished_before_a_failure_are_yielded_before_it_is_raised():
+    fake, got = FakeRay(), []
+    slow = FakeRef("slow", ready=False)
+    refs = [FakeRef(0), FakeRef(error=RuntimeError("boom")), FakeRef(1),
+            FakeRef(error=RuntimeError("second")), slow, FakeRef(2)]
+    with pytest.raises(RuntimeError, match="boom"):
+        for value in ray_executor.as_completed(fake, refs):
+            got.append(value)
+    assert got == [0, 1, 2] and fake.cancelled == [slow]
+
+
+def test_a_returned_user_error_is_raised_after_the_finished_results():
+    fake, got = FakeRay(), []
+    refs = [FakeRef(ray_executor.NotRetried(UserError("bad"))), FakeRef(7)]
+    with pytest.raises(UserError, match="bad"):
+        for value in ray_executor.as_completed(fake, refs):
+            got.append(value)
+    assert got == [7] and fake.cancelled == []
