@@ -315,7 +315,9 @@ def run_cells(cells: Iterable[CellSpec], store: Store, work_dir: str | os.PathLi
     console.print(f"{len(cells) - len(todo)} of {len(cells)} cells already finished; "
                   f"running {len(todo)} ({sum(len(c.seeds) for c in todo)} unfinished trials)")
     store.mark_running(row for cell in todo for row in trial_rows(cell))
-    fn = functools.partial(run_cell, work_dir=str(work_dir), chunk_epochs=chunk_epochs)
+    # Absolute, so that workers started elsewhere (Ray) and this driver name the same directory
+    work_dir = os.path.abspath(work_dir)
+    fn = functools.partial(run_cell, work_dir=work_dir, chunk_epochs=chunk_epochs)
     results = []
     for result in (executor or LocalExecutor()).map(fn, todo):
         kept = store.write_finished(*result_rows(result))

@@ -111,3 +111,20 @@ def test_driver_reruns_only_unfinished_seeds(uninterrupted, tmp_path):
         after = store.con.execute("SELECT * FROM epochs WHERE trial_id = ?", [seed0]).fetchall()
         assert [tuple(r) for r in after] == [tuple(r) for r in before]
         assert runner.pending([CELL], store) == []
+
+
+class RecordingExecutor:
+    """An executor that records the function it is given and runs nothing."""
+
+    def map(self, fn, items):
+        self.fn, self.items = fn, list(items)
+        return iter(())
+
+
+def test_cells_are_sent_with_an_absolute_work_dir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    executor = RecordingExecutor()
+    with Store(tmp_path / "r.sqlite") as store:
+        assert runner.run_cells([CELL], store, "relative/work", executor) == []
+    assert executor.items == [CELL]
+    assert executor.fn.keywords["work_dir"] == str(tmp_path / "relative" / "work")
