@@ -109,10 +109,28 @@ def _draw_episodes(key, buffer: ReplayBuffer, batch_size: int, episode_weights, 
     weights = episode_weights * stored
     weights = jnp.where(weights.sum(-1, keepdims=True) > 0, weights, stored)
     cdf = jnp.cumsum(weights, axis=-1)  # inverse-CDF sampling: O(G*C + B log C), not O(B*C)
-    rows = cdf[weight_row]
-    u = jax.random.uniform(key, (batch_size,)) * rows[:, -1]
-    slot = jax.vmap(lambda row, x: jnp.searchsorted(row, x, side="right"))(rows, u)
-    return jnp.minimum(slot, buffer.capacity - 1)
+    u = jax.random.uniform(key, (batch_size,)) * cdf[weight_row, -1]
+    return jnp.minimum(search_rows(cdf, weight_row, u), buffer.capacity - 1)
+
+
+def search_rows(cdf: jax.Array, row: jax.Array, x: jax.Array) -> jax.Array:
+    """(B,) int32: for each b, the first index j with cdf[row[b], j] > x[b] (C if none), i.e.
+    `searchsorted(cdf[row[b]], x[b], side="right")` for non-decreasing rows of cdf (G, C).
+
+    A binary search of all B samples at once, gathering B entries of cdf per step, so no
+    (B, C) copy of the rows is ever built (at the paper's budget: 256 x 20000 per update)."""
+    c = cdf.shape[-1]
+
+    def step(_, bounds):
+        lo, hi = bounds
+        mid = (lo + hi) // 2
+        right = cdf[row, jnp.minimum(mid, c - 1)] <= x  # the answer lies after mid
+        active = lo < hi
+        return jnp.where(active & right, mid + 1, lo), jnp.where(active & ~right, mid, hi)
+
+    lo, hi = jnp.zeros_like(row, jnp.int32), jnp.full_like(row, c, jnp.int32)
+    lo, _ = jax.lax.fori_loop(0, c.bit_length(), step, (lo, hi))  # halves [lo, hi] per step
+    return lo
 
 
 def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int,

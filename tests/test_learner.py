@@ -354,6 +354,37 @@ def test_episode_weights_restrict_sampling_to_moved_episodes():
     assert set(np.unique(s.episode)) == set(range(6))
 
 
+@pytest.mark.parametrize("capacity", [1, 2, 7, 64, 1000])
+def test_search_rows_is_searchsorted_right_on_each_row(capacity):
+    rng = np.random.default_rng(capacity)
+    steps = rng.integers(0, 3, (4, capacity)).astype(np.float32)  # ties where a step is 0
+    cdf = np.cumsum(steps, -1)
+    row = rng.integers(0, 4, 500)
+    # Exact cdf values (ties), values between them, below the first and beyond the last
+    x = np.concatenate([cdf[row[:200], rng.integers(0, capacity, 200)],
+                        rng.uniform(-1, cdf[row[200:], -1] + 1)]).astype(np.float32)
+    got = jax.jit(replay.search_rows)(jnp.asarray(cdf), jnp.asarray(row), jnp.asarray(x))
+    expected = [np.searchsorted(cdf[r], v, side="right") for r, v in zip(row, x)]
+    np.testing.assert_array_equal(np.asarray(got), expected)
+
+
+def test_weighted_episode_draws_follow_the_weights_and_an_empty_row_falls_back():
+    from scipy import stats as sps
+
+    buffer = _filled_buffer(n_episodes=6, capacity=8)  # slots 6, 7 empty
+    weights = jnp.asarray([[1.0, 2.0, 0.0, 3.0, 4.0, 0.0, 5.0, 5.0],  # 6, 7 are not stored
+                           [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 9.0, 0.0]])  # none stored: uniform
+    n = 30_000
+    row = jnp.arange(n) % 2
+    s = _sample(buffer, n, episode_weights=weights, weight_row=row)
+    for r, expected in ((0, np.asarray([1.0, 2, 0, 3, 4, 0])), (1, np.ones(6))):
+        counts = np.bincount(s.episode[np.asarray(row) == r], minlength=8)
+        assert counts[6:].sum() == 0 and counts[:6][expected == 0].sum() == 0, counts
+        p = expected[expected > 0] / expected.sum()
+        observed = counts[:6][expected > 0]
+        assert sps.chisquare(observed, observed.sum() * p).pvalue > 1e-3, (r, counts)
+
+
 # ---- selectors and the whole program -------------------------------------------------------
 
 def test_uniform_selector():
