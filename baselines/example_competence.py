@@ -48,7 +48,7 @@ class InverseCompetence:
 
 
 INVERSE_COMPETENCE = agents.register(dataclasses.replace(
-    agents.get("curious"), name="inverse-competence",
+    agents.CURIOUS, name="inverse-competence",  # not get(): that loads plugins mid-import
     description="CURIOUS with modules drawn in proportion to 1 - competence (eps-mixed) "
                 "instead of learning progress; a worked example of adding an agent",
     selector=InverseCompetence()))

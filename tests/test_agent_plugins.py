@@ -32,3 +32,14 @@ def test_missing_plugin_module_is_a_clear_error(tmp_path):
     out = _list_agents(tmp_path, "no_such_agents_module")
     assert out.returncode != 0
     assert "cannot import agent module 'no_such_agents_module'" in out.stderr
+
+
+def test_importing_the_package_loads_no_plugins(tmp_path):
+    # A bad module name fails only when an agent is looked up, not during the package import
+    env = dict(os.environ, CURIOUS_BENCH_AGENT_MODULES="no_such_agents_module")
+    code = ("from curious_bench.baselines import agents, example_competence; "
+            "assert not agents._plugins_loaded; print(example_competence.INVERSE_COMPETENCE.name)")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "inverse-competence"
