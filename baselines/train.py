@@ -44,6 +44,8 @@ class TrainConfig:
                      "buffer_episodes", "n_eval"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.her_k < 0:  # 0 is no relabelling; a negative ratio has no relabel probability
+            raise ValueError(f"her_k must be >= 0, got {self.her_k}")
         if self.n_envs > self.buffer_episodes:
             raise ValueError(f"buffer_episodes ({self.buffer_episodes}) must hold at least one "
                              f"cycle's n_envs ({self.n_envs}) episodes")

@@ -396,6 +396,20 @@ def test_uniform_selector():
     np.testing.assert_allclose(np.bincount(draws, minlength=4) / 8000, 0.25, atol=0.02)
 
 
+@pytest.mark.parametrize("change, message", [
+    (dict(her_k=-1), r"her_k must be >= 0, got -1"),
+    (dict(batch_size=0), r"batch_size must be >= 1, got 0"),
+    (dict(n_envs=4, buffer_episodes=3), r"buffer_episodes \(3\) must hold"),
+])
+def test_bad_budgets_are_clear_value_errors(change, message):
+    with pytest.raises(ValueError, match=message):
+        tr.TrainConfig(**change)
+
+
+def test_her_k_zero_is_a_valid_budget_without_relabelling():
+    assert replay.future_p(tr.TrainConfig(her_k=0).her_k) == 0.0
+
+
 def test_eval_modules_cover_achievable_evenly(env):
     np.testing.assert_array_equal(tr.eval_modules(env, 5), [0, 1, 0, 1, 0])
 
