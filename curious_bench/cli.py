@@ -64,12 +64,13 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
             for t in (tasks or base.tasks) for a in (agents or base.agents)]
 
 
-def run(protocol: str = "smoke", task: tuple[str, ...] | None = None,
+def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
         agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
         n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
         executor: Literal["local", "ray"] = "local", address: str | None = None,
         chunk_epochs: int | None = None, n_epochs: int | None = None,
-        cycles_per_epoch: int | None = None, n_updates: int | None = None, n_envs: int | None = None, batch_size: int | None = None,
+        cycles_per_epoch: int | None = None, n_updates: int | None = None,
+        n_envs: int | None = None, batch_size: int | None = None,
         buffer_episodes: int | None = None, n_eval: int | None = None) -> None:
     """Run a protocol (every task x agent x seed), or a part of it, into the results store.
 
@@ -77,7 +78,8 @@ def run(protocol: str = "smoke", task: tuple[str, ...] | None = None,
     checkpoint under WORK_DIR/checkpoints/.
 
     Args:
-        protocol: smoke (CI, a minute), quick (a CPU hour) or paper (SPEC budget).
+        protocol: quick (the default benchmark: a CPU's half hour), smoke (CI, a minute) or
+            paper (SPEC budget).
         task: only these task ids (default: the protocol's).
         agent: only these agents (default: the protocol's, i.e. every registered agent).
         seeds: explicit seeds (default: the protocol's).
@@ -116,7 +118,7 @@ def run(protocol: str = "smoke", task: tuple[str, ...] | None = None,
         print(f"{db.count('trials')} trials, {db.count('epochs')} epoch records in {store}")
 
 
-def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "leaderboard",
+def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "results/leaderboard",
                 protocol: str | None = None, baseline: str = "muvfa-random",
                 figures: bool = True) -> None:
     """Write leaderboard.md/.csv/.html, records.csv and figures/ from the results store.
