@@ -14,10 +14,10 @@ agent records competence and LP: `LearningProgress` selects by them, `Uniform` o
 The queues are fixed-size circular arrays of 2l results plus a count per module, with
 w = min(size // 2, l):
   competence C = mean of the newest w results,  LP = |mean(newest w) - mean(the w before)|,
-and C = LP = 0 while a module has fewer than 2 results (w = 0). This LP follows the SPEC and is
-twice the original CURIOUS code's |sum(newest w) - sum(the w before)| / (2w), so recorded `lp`
-(Fig. 2) curves are 2x the original's values; selection probabilities, which normalise |LP|,
-are the same.
+and C = LP = 0 while a module has fewer than 2 results (w = 0). This LP follows the SPEC. A review
+read the original CURIOUS code as |sum(newest w) - sum(the w before)| / (2w), half of it (not
+verified here); if so, recorded `lp` (Fig. 2) curves are 2x the original's values. Selection
+probabilities, which normalise |LP|, are the same either way.
 """
 
 from __future__ import annotations
