@@ -18,6 +18,7 @@ import dataclasses
 import functools
 import importlib.metadata
 import os
+import platform
 import pathlib
 import resource
 import shutil
@@ -81,8 +82,23 @@ def library_versions() -> dict[str, str]:
 
 
 def device_description() -> str:
+    """E.g. '1 x cpu:cpu (AMD EPYC 7B13, 2 cores)' or '1 x gpu:NVIDIA H100 80GB HBM3'."""
     devices = jax.devices()
-    return f"{len(devices)} x {devices[0].platform}:{devices[0].device_kind}"
+    text = f"{len(devices)} x {devices[0].platform}:{devices[0].device_kind}"
+    if devices[0].platform == "cpu":
+        text += f" ({_cpu_model()}, {len(os.sched_getaffinity(0))} cores)"
+    return text
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def peak_memory() -> int | None:
