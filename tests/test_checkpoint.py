@@ -84,7 +84,8 @@ def test_structure_mismatch_is_a_clear_error(env, saved):
     one_seed = tr.make_train(env, CONFIG, AGENT).init(jax.random.key(0))  # no seed axis
     with pytest.raises(checkpoint.CheckpointError, match="does not match.*saved shape/dtype"):
         checkpoint.restore(directory, one_seed)
-    flat_agent = dataclasses.replace(AGENT, goal_layout="flat")  # narrower network input
+    flat_agent = dataclasses.replace(AGENT, goal_layout="flat",  # narrower network input
+                                     interest_replay=False)
     flat = jax.vmap(tr.make_train(env, CONFIG, flat_agent).init)(jax.random.split(
         jax.random.key(0), 2))
     with pytest.raises(checkpoint.CheckpointError, match="Dense_0/kernel"):
