@@ -21,6 +21,6 @@ def test_reach_is_learned_on_the_mjx_task():
         jax.jit(jax.vmap(trainer))(jax.random.split(jax.random.key(7), 3)))
     success = np.asarray(records["eval_success_mean"])  # (seeds, epochs), 20 episodes each
     assert np.all(success[:, 0] <= 0.2), success  # it starts unable to reach
-    # Measured when written: last-3-epoch means 0.98, 0.98, 0.93 (60 episodes per seed).
+    # Measured at commit time: last-3-epoch means 0.98, 1.00, 0.97 (60 episodes per seed).
     assert success[:, -3:].mean() >= 0.9, success
     assert np.all(success[:, -3:].mean(1) >= 0.8), success
