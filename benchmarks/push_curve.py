@@ -12,17 +12,14 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import importlib.metadata
 import json
-import os
 import pathlib
-import platform
 import time
 
 import jax
 import numpy as np
 
-from curious_bench import tasks
+from curious_bench import runner, tasks
 from curious_bench.baselines import agents
 from curious_bench.baselines import train as tr
 from curious_bench.tasks import modules as mod
@@ -54,10 +51,7 @@ def main(argv=None):
         k: str(v) if isinstance(v, pathlib.Path) else v for k, v in vars(args).items()},
         "task": "Push(cube 0), 1 cube, ModularFetch physics", "train_config": repr(config),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "device": f"{jax.devices()[0].platform}: {platform.machine()}, "
-                  f"{len(os.sched_getaffinity(0))} cores",
-        "versions": {n: importlib.metadata.version(n) for n in
-                     ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax")},
+        "device": runner.device_description(), "versions": runner.library_versions(),
         "compile_s": time.perf_counter() - start, "env_steps": [], "success": [], "wall_s": []}
     start = time.perf_counter()
     for _ in range(args.epochs):

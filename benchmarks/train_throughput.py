@@ -24,22 +24,19 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import importlib.metadata
 import json
 import os
 import pathlib
-import platform
 import statistics
 import time
 
 import jax
 
-from curious_bench import tasks
+from curious_bench import runner, tasks
 from curious_bench.baselines import agents
 from curious_bench.baselines import train as tr
 
 ORIGINAL_STEPS_PER_CORE = 11.0
-VERSION_PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "numpy")
 
 
 def parse_args(argv=None):
@@ -128,9 +125,9 @@ def measure(args, n_seeds: int) -> dict:
 def environment() -> dict:
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "device": f"{jax.devices()[0].platform}: {platform.processor() or platform.machine()}",
+        "device": runner.device_description(),
         "cpu_cores": len(os.sched_getaffinity(0)),
-        "versions": {p: importlib.metadata.version(p) for p in VERSION_PACKAGES},
+        "versions": runner.library_versions(),
     }
 
 

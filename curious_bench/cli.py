@@ -34,13 +34,9 @@ def enable_compile_cache() -> None:
 
 
 def _check_dir_writable(path: pathlib.Path, what: str) -> None:
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        raise CliError(f"cannot write to {what} {path}: {e.strerror or e}") from None
+    from curious_bench import leaderboard  # imports matplotlib: only when a command needs it
+
+    leaderboard.check_writable(path, what)
 
 
 def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str, ...] | None,
@@ -110,7 +106,7 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
 
         chunk_epochs = proto.get_protocol(protocol).chunk_epochs
     pool = executors.get_executor(executor, address)
-    _check_dir_writable(pathlib.Path(work_dir), "the work directory")
+    _check_dir_writable(pathlib.Path(work_dir), "work directory")
     _check_dir_writable(pathlib.Path(store).parent, "the store's directory")
     enable_compile_cache()
     with Store(store) as db:
@@ -163,8 +159,8 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
 
     spec = scaling_study.get_study(study)  # unknown study: one-line ValueError
     out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.name)
-    _check_dir_writable(out_dir, "the output directory")
-    _check_dir_writable(pathlib.Path(work_dir), "the work directory")
+    _check_dir_writable(out_dir, "output directory")
+    _check_dir_writable(pathlib.Path(work_dir), "work directory")
     enable_compile_cache()
     paths = scaling_study.main(study, store, str(out_dir), work_dir, executor, address,
                                max_retries, num_cpus, num_gpus,
@@ -209,7 +205,7 @@ def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str 
     """
     from curious_bench import render_policy
 
-    _check_dir_writable(pathlib.Path(out).resolve().parent, "the output directory")
+    _check_dir_writable(pathlib.Path(out).resolve().parent, "output directory")
     path = render_policy.render_trial(store, work_dir, trial_id, module, out, rollout_seed)
     print(path)
 

@@ -52,7 +52,7 @@ def learning_curves(groups: dict[str, list[Trial]], title: str, path: pathlib.Pa
            title=title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 PANELS = (("success", "eval success"), ("competence", "competence"),
@@ -76,10 +76,10 @@ def module_curves(trial: Trial, title: str, path: pathlib.Path):
                 ax.plot(epochs, values[:, m], label=names[m] if m < len(names) else f"m{m}")
         ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig, path: pathlib.Path) -> pathlib.Path:
+def save_figure(fig, path: pathlib.Path) -> pathlib.Path:
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()

@@ -230,16 +230,16 @@ def to_html(rows: list[Row], baseline: str, images: list[tuple[str, str]]) -> st
 
 
 # -- the whole output directory ----------------------------------------------------------------
-def check_writable(out_dir: pathlib.Path) -> None:
-    """A clear one-line error before any work when `out_dir` cannot be written."""
+def check_writable(out_dir: pathlib.Path, what: str = "output directory") -> None:
+    """A clear one-line error before any work when `out_dir` (the `what`) cannot be written."""
+    out_dir = pathlib.Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         probe = out_dir / ".write-test"
         probe.write_text("")
         probe.unlink()
     except OSError as e:
-        raise UserError(f"cannot write to output directory {out_dir}: "
-                         f"{e.strerror or e}") from None
+        raise UserError(f"cannot write to {what} {out_dir}: {e.strerror or e}") from None
 
 
 def _figures(groups: dict[Key, list[Trial]], out_dir: pathlib.Path) -> list[tuple[str, str]]:

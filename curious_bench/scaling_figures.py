@@ -17,6 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
+from curious_bench.figures import save_figure  # noqa: E402
+
 METRICS = (("final", "final success (achievable)"), ("auc", "AUC success (achievable)"))
 COSTS = (("env_steps_per_s", "training env steps / s"), ("compile_s", "compile time (s)"),
          ("peak_memory_mib", "peak memory (MiB)"))
@@ -57,7 +59,7 @@ def results_figure(study, rows: list[dict], path: pathlib.Path) -> pathlib.Path:
             ax.legend(fontsize=8)
     fig.suptitle(f"scaling study {study.name}: mean ± 95 % CI over seeds; "
                  f"▲/▼ vs {study.baseline} (Mann-Whitney, α = 0.01)", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def cost_figure(rows: list[dict], path: pathlib.Path) -> pathlib.Path:
@@ -75,13 +77,5 @@ def cost_figure(rows: list[dict], path: pathlib.Path) -> pathlib.Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("scaling study: cost per cell (all seeds in one program)", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
-
-def _save(fig, path: pathlib.Path) -> pathlib.Path:
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
