@@ -33,7 +33,8 @@ def scripted_action(env: ModularFetchArm, state) -> jax.Array:
     grip = info["gripper"]
     goal = info["goals"][m]
     cube = info["outcomes"][m]
-    opening = state.pipeline_state.qpos[3]
+    # Mean of the two finger joints: a held cube can sit off-centre, opening one finger more.
+    opening = jnp.mean(state.pipeline_state.qpos[3:5])
 
     def act(target, finger, speed=1.0):
         return jnp.concatenate([_move_towards(grip, target, speed), jnp.array([finger])])
