@@ -43,7 +43,7 @@ def make_runner(task_id: str, batch: int, steps_per_dispatch: int, raw_lapack: b
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--task", default="ModularFetch-4M-v1")
+    p.add_argument("--task", default="ModularFetch-4M-v2")
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--dispatches", type=int, default=5)
     p.add_argument("--steps-per-dispatch", type=int, default=10)

@@ -3,7 +3,7 @@
     python benchmarks/push_curve.py --out leaderboard/benchmarks/push_curve.json
 
 Trains `--agent` (default muvfa-random) on a 1-cube Push-only task variant of the Modular Fetch
-Arm (the ModularFetch-4M-v1 physics and goal space, Push(cube 0) as the one module), one jitted
+Arm (the current task version's physics and goal space, Push(cube 0) as the one module), one jitted
 epoch at a time over `--seeds` vmapped seeds, and writes the record after every epoch (so a
 stopped run keeps its curve). Evaluation is noise-free on `--n-eval` fresh goals per epoch.
 """
@@ -11,6 +11,7 @@ stopped run keeps its curve). Evaluation is noise-free on `--n-eval` fresh goals
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import pathlib
@@ -50,6 +51,7 @@ def main(argv=None):
     record = {"command": "python benchmarks/push_curve.py", "args": {
         k: str(v) if isinstance(v, pathlib.Path) else v for k, v in vars(args).items()},
         "task": "Push(cube 0), 1 cube, ModularFetch physics", "train_config": repr(config),
+        "physics": dataclasses.asdict(PUSH_TASK.physics),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "device": runner.device_description(), "versions": runner.library_versions(),
         "compile_s": time.perf_counter() - start, "env_steps": [], "success": [], "wall_s": []}

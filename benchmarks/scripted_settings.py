@@ -1,32 +1,77 @@
 """Scripted-controller success per module at given physics settings (the README's table).
 
-    python benchmarks/scripted_settings.py --timestep 0.01 --substeps 4 --iterations 4
+    python benchmarks/scripted_settings.py --timestep 0.01 --substeps 4 --iterations 4 \
+        --ls-iterations 2 --impratio 0.5 --episodes 128 --seed 7
+
+Also counts, for Push and Pick&Place, the episodes in which a lifted cube left the grasp (the
+check of tests/test_scripted.py, counted instead of asserted).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
 import json
+import pathlib
 
 import jax
+import numpy as np
 
-from curious_bench import tasks
+from curious_bench import runner, tasks
 from curious_bench.tasks import scene, scripted
 
 
-def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> dict[str, float]:
+def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> dict:
     env = tasks.make(config)
 
     def episode(rng, module):
         state = env.reset(rng, module)
-        step = lambda s, _: (env.step(s, scripted.scripted_action(env, s)), None)
-        return jax.lax.scan(step, state, None, length=config.episode_length)[0].metrics["success"]
+
+        def step(s, _):
+            s = env.step(s, scripted.scripted_action(env, s))
+            return s, (s.info["outcomes"][module], s.info["gripper"], s.pipeline_state.qpos[3:5])
+
+        state, trace = jax.lax.scan(step, state, None, length=config.episode_length)
+        return state.metrics["success"], trace
 
     run = jax.jit(jax.vmap(episode, in_axes=(0, None)))
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-    achievable = [i for i, m in enumerate(config.modules) if m.achievable]
-    return {config.module_names[m]: float(run(keys, m).mean()) for m in achievable}
+    success, dropped = {}, {}
+    for m, module in enumerate(config.modules):
+        if not module.achievable:
+            continue
+        name = config.module_names[m]
+        final, (cube, grip, fingers) = jax.device_get(run(keys, m))
+        success[name] = float(final.mean())
+        if name.startswith(("push", "pickplace")):
+            dropped[name] = int(_left_the_grasp(env, m, cube, grip, fingers).sum())
+    return {"success": success, "episodes_where_a_lifted_cube_left_the_grasp": dropped}
+
+
+def _left_the_grasp(env, module, cube, grip, fingers) -> np.ndarray:
+    """(episodes,) bool: at some step the cube was lifted but not between the fingers."""
+    lifted = cube[..., 2] > env.modules.goal_low[module, 2] + 0.02
+    offset = cube - grip
+    between = (offset[..., 1] < fingers[..., 0]) & (-offset[..., 1] < fingers[..., 1])
+    near = np.linalg.norm(offset, axis=-1) < 0.03
+    return (lifted & ~(between & near)).any(axis=1)
+
+
+def markdown_table(path: pathlib.Path) -> str:
+    """The README's table: one row per recorded run of this script."""
+    rows = ["| timestep x substeps | solver / line-search iterations | impratio | starts (seed) "
+            "| reach | push | pick&place | stack | lifted cube left the grasp (push, pick&place) |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for line in path.read_text().splitlines():
+        r = json.loads(line)
+        ph, ok, dropped = r["physics"], r["success"], r["episodes_where_a_lifted_cube_left_the_grasp"]
+        rows.append(
+            f"| {ph['timestep']} x {ph['n_substeps']} | {ph['solver_iterations']} / "
+            f"{ph['ls_iterations']} | {ph['impratio']} | {r['episodes']} ({r['seed']}) | "
+            + " | ".join(f"{ok[m]:.2f}" for m in ("reach", "push0", "pickplace0", "stack0on1"))
+            + f" | {dropped['push0']}, {dropped['pickplace0']} |")
+    return "\n".join(rows)
 
 
 def main() -> None:
@@ -35,14 +80,28 @@ def main() -> None:
     p.add_argument("--substeps", type=int, default=scene.PhysicsSettings.n_substeps)
     p.add_argument("--iterations", type=int, default=scene.PhysicsSettings.solver_iterations)
     p.add_argument("--ls-iterations", type=int, default=scene.PhysicsSettings.ls_iterations)
+    p.add_argument("--impratio", type=float, default=scene.PhysicsSettings.impratio)
     p.add_argument("--episodes", type=int, default=32)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=pathlib.Path, default=None,
+                   help="append the record as one JSON line to this file")
+    p.add_argument("--table", type=pathlib.Path, default=None,
+                   help="print the markdown table of the records in this file and exit")
     args = p.parse_args()
+    if args.table is not None:
+        print(markdown_table(args.table))
+        return
     physics = scene.PhysicsSettings(args.timestep, args.substeps, args.iterations,
-                                    args.ls_iterations)
+                                    args.ls_iterations, args.impratio)
     config = dataclasses.replace(tasks.paper_task(0), physics=physics)
     result = success_per_module(config, args.episodes, args.seed)
-    print(json.dumps({"physics": dataclasses.asdict(physics), "success": result}))
+    record = {"physics": dataclasses.asdict(physics), "episodes": args.episodes,
+              "seed": args.seed, **result, "device": runner.device_description(),
+              "versions": runner.library_versions(), "date": datetime.date.today().isoformat()}
+    print(json.dumps(record))
+    if args.out is not None:
+        with args.out.open("a") as f:
+            f.write(json.dumps(record) + "\n")
 
 
 if __name__ == "__main__":

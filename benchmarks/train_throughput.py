@@ -41,7 +41,7 @@ ORIGINAL_STEPS_PER_CORE = 11.0
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--task", default="ModularFetch-4M-v1")
+    p.add_argument("--task", default="ModularFetch-4M-v2")
     p.add_argument("--agent", default="muvfa-random")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 4])
     p.add_argument("--n-envs", type=int, default=38)

@@ -1,9 +1,9 @@
 """The scaling study: results and cost against the number of modules (SPEC §3, issue 6).
 
 Two series of registered tasks, each point one task id:
-  distractors  ModularFetch-4M-v1 and ModularFetch-4M{d}D-v1: the 4 achievable modules plus d
+  distractors  ModularFetch-4M-v2 and ModularFetch-4M{d}D-v2: the 4 achievable modules plus d
                distractor modules (4 + d modules, up to 16)
-  achievable   ModularFetch-{n}A-v1: n achievable modules from 1-3 cubes (up to 13)
+  achievable   ModularFetch-{n}A-v2: n achievable modules from 1-3 cubes (up to 13)
 
 Studies (versioned data, like protocols; their cells are stored under protocol `scaling-<name>`):
   smoke    the pure-JAX stand-in (PointPush-Standin-1A/2A-v1, PointPush-Standin-v1 = 2A + 1
@@ -35,6 +35,7 @@ from curious_bench import stats
 from curious_bench.baselines.train import TrainConfig
 from curious_bench.protocol import BUDGETS, CellSpec
 from curious_bench.store import Store, Trial
+from curious_bench.tasks import fetch_id
 
 DISTRACTORS, ACHIEVABLE = "distractors", "achievable"
 BASELINE = "muvfa-random"
@@ -50,11 +51,11 @@ class Point:
 
 
 def distractor_point(d: int) -> Point:
-    return Point(DISTRACTORS, 4 + d, "ModularFetch-4M-v1" if d == 0 else f"ModularFetch-4M{d}D-v1")
+    return Point(DISTRACTORS, 4 + d, fetch_id("4M" if d == 0 else f"4M{d}D"))
 
 
 def achievable_point(n: int) -> Point:
-    return Point(ACHIEVABLE, n, f"ModularFetch-{n}A-v1")
+    return Point(ACHIEVABLE, n, fetch_id(f"{n}A"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,12 +92,12 @@ def _studies() -> dict[str, Study]:
     return {
         "smoke": Study("smoke", 1, "stand-in, 1-3 modules, smoke budget (tests/CI only)",
                        SMOKE_POINTS, COMPARED, (0, 1), BUDGETS["smoke"]),
-        "reduced": Study("reduced", 1, "Fetch series to 10 modules, 2 seeds, a 10-epoch budget "
+        "reduced": Study("reduced", 2, "Fetch series to 10 modules, 2 seeds, a 10-epoch budget "
                          "(a CPU's half hour)",
                          tuple(distractor_point(d) for d in (0, 6))
                          + tuple(achievable_point(n) for n in (1, 4, 10)),
                          COMPARED, (0, 1), BUDGETS["scaling-reduced"]),
-        "full": Study("full", 1, "both series to 16 / 13 modules, 10 seeds, paper budget",
+        "full": Study("full", 2, "both series to 16 / 13 modules, 10 seeds, paper budget",
                       tuple(distractor_point(d) for d in range(13))
                       + tuple(achievable_point(n) for n in range(1, 14)),
                       COMPARED, tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),

@@ -9,7 +9,7 @@ with _contextlib.redirect_stdout(_io.StringIO()):  # mjx prints a notice about o
 from .config import TaskConfig, achievable_task, paper_task
 from .fetch_arm import ModularFetchArm
 from .modules import Kind, Module
-from .registry import TASKS, list_tasks, make, task_config
+from .registry import LATEST_VERSION, TASKS, fetch_id, list_tasks, make, task_config
 
-__all__ = ["TASKS", "Kind", "Module", "ModularFetchArm", "TaskConfig", "achievable_task",
+__all__ = ["LATEST_VERSION", "TASKS", "fetch_id", "Kind", "Module", "ModularFetchArm", "TaskConfig", "achievable_task",
            "list_tasks", "make", "paper_task", "task_config"]

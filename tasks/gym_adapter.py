@@ -1,6 +1,6 @@
 """A Gymnasium goal-env adapter: one unbatched task env for gym code (e.g. SB3's HER).
 
-    env = GymGoalEnv("ModularFetch-4M2D-v1")
+    env = GymGoalEnv("ModularFetch-4M2D-v2")
     obs, info = env.reset(seed=0, options={"module": 2})
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)

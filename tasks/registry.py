@@ -8,6 +8,7 @@ from typing import Callable
 from .config import TaskConfig, achievable_task, paper_task
 from .fetch_arm import ModularFetchArm
 from .modules import Kind, Module
+from .scene import PHYSICS_V1, PhysicsSettings
 from .standin import PointPushStandin, StandinConfig
 
 # Not a benchmark task: a pure-JAX point mass with Reach/Push/Distract and the same interface,
@@ -22,17 +23,35 @@ STANDIN_SERIES = {
 STANDIN_IDS = (STANDIN_ID, *STANDIN_SERIES)
 
 
-def _build_registry() -> dict[str, Callable[[], TaskConfig | StandinConfig]]:
-    tasks: dict[str, Callable[[], TaskConfig | StandinConfig]] = {
-        # The appendix's task: Reach, Push, Pick&Place, Stack with 2 cubes.
-        "ModularFetch-4M-v1": lambda: paper_task(0),
-    }
+# Each version of the Fetch task ids, and the physics it pins (see scene.PhysicsSettings).
+# The ids of every version exist side by side, so old records keep their meaning.
+PHYSICS_VERSIONS = {1: PHYSICS_V1, 2: PhysicsSettings()}
+LATEST_VERSION = max(PHYSICS_VERSIONS)
+
+
+def fetch_id(stem: str, version: int = LATEST_VERSION) -> str:
+    """'4M' -> 'ModularFetch-4M-v2': a Fetch task id at the latest (or a given) version."""
+    return f"ModularFetch-{stem}-v{version}"
+
+
+def _fetch_stems() -> dict[str, Callable[..., TaskConfig]]:
+    # The appendix's task: Reach, Push, Pick&Place, Stack with 2 cubes.
+    stems: dict[str, Callable[..., TaskConfig]] = {"4M": lambda **kw: paper_task(0, **kw)}
     # Series (a): the 4 achievable modules plus d distractor modules (one per distractor cube).
     for d in range(1, 13):
-        tasks[f"ModularFetch-4M{d}D-v1"] = lambda d=d: paper_task(d)
+        stems[f"4M{d}D"] = lambda d=d, **kw: paper_task(d, **kw)
     # Series (b): 1..13 achievable modules from 1..3 cubes (see modules.achievable_series).
     for n in range(1, 14):
-        tasks[f"ModularFetch-{n}A-v1"] = lambda n=n: achievable_task(n)
+        stems[f"{n}A"] = lambda n=n, **kw: achievable_task(n, **kw)
+    return stems
+
+
+def _build_registry() -> dict[str, Callable[[], TaskConfig | StandinConfig]]:
+    tasks: dict[str, Callable[[], TaskConfig | StandinConfig]] = {}
+    for version in sorted(PHYSICS_VERSIONS, reverse=True):  # latest first in listings
+        for stem, build in _fetch_stems().items():
+            physics = PHYSICS_VERSIONS[version]
+            tasks[fetch_id(stem, version)] = lambda b=build, p=physics: b(physics=p)
     tasks[STANDIN_ID] = StandinConfig
     for task_id, modules in STANDIN_SERIES.items():
         tasks[task_id] = lambda modules=modules: StandinConfig(modules=modules)
@@ -43,7 +62,7 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    return list(TASKS)  # registration order: 4M, 4M1D..4M12D, 1A..13A, the stand-ins
+    return list(TASKS)  # latest version first: 4M, 4M1D..4M12D, 1A..13A; then -v1; stand-ins
 
 
 def task_config(task_id: str) -> TaskConfig | StandinConfig:

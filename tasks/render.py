@@ -6,7 +6,7 @@ render_distractors=D)`, whose distractors are collision-free mocap bodies; the a
 translucent sphere added to the rendered scene (coloured like the module's cube; yellow for Reach).
 
     from curious_bench.tasks import make, render, scripted
-    env = make("ModularFetch-4M2D-v1")
+    env = make("ModularFetch-4M2D-v2")
     render.record_episode(env, functools.partial(scripted.scripted_action, env),
                           jax.random.PRNGKey(0), module=2, path="pickplace.gif")
 

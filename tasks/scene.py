@@ -29,22 +29,39 @@ GRIPPER_Z_MAX = TABLE_TOP_Z + 0.5
 
 @dataclasses.dataclass(frozen=True)
 class PhysicsSettings:
-    """Simulation settings; the defaults are the coarsest at which scripted grasp/lift/stack work.
+    """Simulation settings. The defaults are the task ids' current version (`-v2`), the coarsest
+    at which the scripted grasp, lift and stack work as well as at the finer `PHYSICS_V1`.
 
-    Measured with the scripted controller over 32 random starts (README, "Physics settings";
-    `python benchmarks/scripted_settings.py`). 0.01 s x 4 substeps also reaches >= 0.97 final
-    success on every module, but a lifted cube sometimes leaves the grasp mid-carry
-    (tests/test_scripted.py fails there), so the default stays at 0.005 s x 8.
+    Measured with the scripted controller (README, "Physics settings";
+    `python benchmarks/scripted_settings.py`). At 0.01 s x 4 substeps with the default
+    impratio of 1, a lifted cube creeps out of the grasp or is squeezed out in ~3 % of
+    episodes; impratio 0.5 (softer finger-cube contacts, like compliant finger pads) holds it
+    as well as 0.005 s x 8 does. 2 line-search iterations grasp as well as 4 and cost less.
     """
 
-    timestep: float = 0.005
-    n_substeps: int = 8  # control period = timestep * n_substeps = 0.04 s
+    timestep: float = 0.01
+    n_substeps: int = 4  # control period = timestep * n_substeps = 0.04 s
     solver_iterations: int = 4
-    ls_iterations: int = 4
+    ls_iterations: int = 2
+    # Ratio of frictional to normal constraint impedance (MuJoCo's `impratio`). With pyramidal
+    # cones it scales every contact row's softness: < 1 is softer.
+    impratio: float = 0.5
+
+    def __post_init__(self):
+        if self.timestep <= 0 or self.n_substeps < 1:
+            raise ValueError(f"timestep must be > 0 and n_substeps >= 1, got {self.timestep}, "
+                             f"{self.n_substeps}")
+        if self.solver_iterations < 1 or self.ls_iterations < 1 or self.impratio <= 0:
+            raise ValueError("solver_iterations and ls_iterations must be >= 1 and impratio > 0")
 
     @property
     def control_dt(self) -> float:
         return self.timestep * self.n_substeps
+
+
+# The `-v1` task ids' physics, frozen: 2x the substeps of the current version, same grasp quality.
+PHYSICS_V1 = PhysicsSettings(timestep=0.005, n_substeps=8, solver_iterations=4, ls_iterations=4,
+                             impratio=1.0)
 
 
 def _cube_bodies(n_cubes: int) -> str:
@@ -84,7 +101,8 @@ def build_mjcf(n_cubes: int, physics: PhysicsSettings, render_distractors: int =
     return f"""<mujoco model="modular_goal_fetch_arm">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{physics.timestep}" iterations="{physics.solver_iterations}"
-          ls_iterations="{physics.ls_iterations}" solver="Newton" cone="pyramidal"/>
+          ls_iterations="{physics.ls_iterations}" impratio="{physics.impratio}"
+          solver="Newton" cone="pyramidal"/>
   <default>
     <geom contype="0" conaffinity="0" friction="1 0.005 0.0001" condim="3"/>
   </default>

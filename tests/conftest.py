@@ -12,4 +12,4 @@ enable_compile_cache()  # ~/.cache/curious_bench/jax or $CURIOUS_BENCH_JAX_CACHE
 def paper_env():
     from curious_bench import tasks
 
-    return tasks.make("ModularFetch-4M2D-v1")
+    return tasks.make("ModularFetch-4M2D-v2")

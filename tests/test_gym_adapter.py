@@ -8,7 +8,7 @@ from gymnasium.utils.env_checker import check_env
 
 from curious_bench.tasks.gym_adapter import GymGoalEnv
 
-TASK = "ModularFetch-4M2D-v1"
+TASK = "ModularFetch-4M2D-v2"
 REACH, STACK = 0, 3
 
 

@@ -1,4 +1,4 @@
-"""The shared learner on the real MJX task: Reach-only (ModularFetch-1A-v1) is learned within a
+"""The shared learner on the real MJX task: Reach-only (ModularFetch-1A-v2) is learned within a
 few CPU minutes. One compile of the whole training program (about a minute here) and about a
 minute of training for three vmapped seeds."""
 
@@ -15,7 +15,7 @@ REACH_BUDGET = tr.TrainConfig(n_envs=2, n_epochs=12, cycles_per_epoch=10, n_upda
 
 
 def test_reach_is_learned_on_the_mjx_task():
-    env = tasks.make("ModularFetch-1A-v1")
+    env = tasks.make("ModularFetch-1A-v2")
     trainer = tr.make_train(env, REACH_BUDGET, agents.get("muvfa-random"))
     _, records = jax.block_until_ready(
         jax.jit(jax.vmap(trainer))(jax.random.split(jax.random.key(7), 3)))

@@ -1,5 +1,7 @@
 """The task family: registry, configs, module data, resets, and numerical health."""
 
+import dataclasses
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -15,15 +17,39 @@ from curious_bench.tasks.wrappers import EpisodeResetWrapper
 
 def test_registry_covers_the_required_tasks():
     ids = set(tasks.list_tasks())
-    assert "ModularFetch-4M-v1" in ids
-    assert {f"ModularFetch-4M{d}D-v1" for d in (2, 4, 6)} <= ids
-    assert "ModularFetch-10A-v1" in ids
-    assert tasks.task_config("ModularFetch-10A-v1").n_cubes == 3
+    assert "ModularFetch-4M-v2" in ids
+    assert {f"ModularFetch-4M{d}D-v2" for d in (2, 4, 6)} <= ids
+    assert "ModularFetch-10A-v2" in ids
+    assert tasks.task_config("ModularFetch-10A-v2").n_cubes == 3
+
+
+def test_every_version_keeps_its_ids_and_only_the_physics_differs():
+    from curious_bench.tasks import registry, scene
+
+    ids = tasks.list_tasks()
+    for stem in ("4M", "4M6D", "10A"):
+        old, new = (tasks.task_config(tasks.fetch_id(stem, v)) for v in (1, 2))
+        assert old.physics == scene.PHYSICS_V1 and new.physics == scene.PhysicsSettings()
+        assert old.physics != new.physics
+        assert dataclasses.replace(old, physics=new.physics) == new
+    # the -v1 settings are frozen: records made on them keep their meaning
+    assert scene.PHYSICS_V1 == scene.PhysicsSettings(0.005, 8, 4, 4, impratio=1.0)
+    assert ids[0] == tasks.fetch_id("4M") and registry.LATEST_VERSION == 2
+    assert len([i for i in ids if i.endswith("-v1") and i.startswith("ModularFetch")]) == 26
+
+
+def test_impossible_physics_settings_raise_value_error():
+    from curious_bench.tasks import scene
+
+    for kwargs in (dict(timestep=0.0), dict(n_substeps=0), dict(ls_iterations=0),
+                   dict(impratio=0.0)):
+        with pytest.raises(ValueError):
+            scene.PhysicsSettings(**kwargs)
 
 
 def test_unknown_task_lists_what_exists():
-    with pytest.raises(KeyError, match="ModularFetch-4M-v1"):
-        tasks.make("ModularFetch-99M-v1")
+    with pytest.raises(KeyError, match="ModularFetch-4M-v2"):
+        tasks.make("ModularFetch-99M-v2")
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -63,15 +89,17 @@ def test_every_task_traces_to_documented_shapes(task_id):
 
 
 def test_paper_task_observation_is_40_dims():
-    assert tasks.task_config("ModularFetch-4M-v1").observation_size == 40
-    assert tasks.task_config("ModularFetch-4M4D-v1").observation_size == 52
+    assert tasks.task_config("ModularFetch-4M-v2").observation_size == 40
+    assert tasks.task_config("ModularFetch-4M4D-v2").observation_size == 52
 
 
 # ---- compiled behaviour: one task per distinct physics model, plus the most distractors ---------
 
 # The paper task (2 cubes) is compiled by the fixtures below; these add 1 and 3 cubes and the
 # largest distractor count.
-COMPILED = ["ModularFetch-1A-v1", "ModularFetch-10A-v1", "ModularFetch-4M12D-v1"]
+# ModularFetch-4M-v1 stands for the frozen -v1 physics.
+COMPILED = ["ModularFetch-1A-v2", "ModularFetch-10A-v2", "ModularFetch-4M12D-v2",
+            "ModularFetch-4M-v1"]
 
 
 @pytest.mark.parametrize("task_id", COMPILED)
