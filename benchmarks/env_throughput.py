@@ -10,7 +10,8 @@ count, and a timeout so that a hung measurement is recorded, killed and skipped)
      (XLA_FLAGS=--xla_force_host_platform_device_count=N, the batch sharded with jax.shard_map);
      plus trace+compile time of the K-step program;
   2. the distractor cost: steps/s at `--distractor-batch` for `--distractor-tasks`, as ratios to
-     the first (0 distractors), on N devices;
+     the first (0 distractors), on N devices; the default list ends with the paper task at the
+     frozen -v1 physics (0.005 s x 8 substeps), for the physics versions' ratio in the same run;
   3. reference 1: the same MJCF stepped by MuJoCo's C engine (mujoco.rollout) at the same control
      period, on 1 and 2 threads;
   4. reference 2: Gymnasium-Robotics FetchPickAndPlace-v4 (benchmarks/fetch_reference.py) in its
@@ -528,7 +529,7 @@ def render_markdown(report: dict) -> str:
     if report["distractors"]:
         lines += ["", f"Distractor cost, batch {c['distractor_batch']}, "
                       f"{c['distractor_devices']} device(s):", "",
-                  "| task | steps/s | ratio to 0 distractors |", "|---|---|---|"]
+                  "| task | steps/s | ratio to the first row |", "|---|---|---|"]
         ratios = s.get("distractor_ratios", {})
         for r in report["distractors"]:
             lines.append(f"| {r['task']} | "
@@ -575,7 +576,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", type=pathlib.Path,
                    default=REPO / "leaderboard" / "benchmarks" / "env_throughput.json",
                    help="JSON output; the Markdown summary goes next to it (.md)")
-    p.add_argument("--task", default="ModularFetch-4M-v1")
+    p.add_argument("--task", default="ModularFetch-4M-v2")
     p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 64, 256, 1024])
     p.add_argument("--devices", type=int, default=_cores(),
                    help="host devices for the sharded figures (default: the core count); "
@@ -588,7 +589,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--warmup", type=int, default=2, help="untimed dispatches after the first")
     p.add_argument("--distractor-tasks", nargs="+",
-                   default=["ModularFetch-4M-v1", "ModularFetch-4M4D-v1", "ModularFetch-4M12D-v1"],
+                   default=["ModularFetch-4M-v2", "ModularFetch-4M4D-v2", "ModularFetch-4M12D-v2",
+                            "ModularFetch-4M-v1"],
                    help="the first is the 0-distractor base of the ratios")
     p.add_argument("--distractor-batch", type=int, default=256)
     p.add_argument("--distractor-devices", type=int, default=None,
