@@ -16,7 +16,7 @@ import time
 import jax
 
 from curious_bench import tasks
-from curious_bench.tasks import fetch_arm, linalg
+from curious_bench.tasks import fetch_arm
 
 
 def make_runner(task_id: str, batch: int, steps_per_dispatch: int, raw_lapack: bool):

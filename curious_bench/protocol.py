@@ -81,10 +81,10 @@ def _protocols() -> dict[str, Protocol]:
         "smoke": Protocol("smoke", 1, "CI, about a minute: stand-in task, every agent, tiny budget",
                           (STANDIN_TASK,), every_agent, (0, 1), BUDGETS["smoke"]),
         "quick": Protocol("quick", 2, "a CPU user's hour: 4 modules with and without distractors",
-                          (fetch_id("4M"), fetch_id("4M2D")), every_agent, (0, 1, 2),
+                          (tasks.fetch_id("4M"), tasks.fetch_id("4M2D")), every_agent, (0, 1, 2),
                           BUDGETS["quick"]),
         "paper": Protocol("paper", 2, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
-                          (fetch_id("4M"), fetch_id("4M4D")), every_agent,
+                          (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,
                           tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
     }
 

@@ -25,7 +25,7 @@ import shutil
 import sys
 import time
 import zipfile
-from typing import Any, Iterable
+from typing import Iterable
 
 import jax
 import jax.numpy as jnp

@@ -26,7 +26,6 @@ from curious_bench.errors import UserError
 import csv
 import dataclasses
 import io
-import json
 import pathlib
 
 import numpy as np

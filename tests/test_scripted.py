@@ -2,7 +2,6 @@
 starts in MJX, holds a lifted cube between its fingers, and never solves a distractor module."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
