@@ -86,3 +86,14 @@ def test_paper_protocol_checkpoints_every_10_epochs():
 def test_unknown_protocol():
     with pytest.raises(ValueError, match="unknown protocol"):
         proto.get_protocol("nope")
+
+
+def test_fetch_protocols_and_studies_use_the_latest_task_version():
+    from curious_bench import scaling, tasks
+
+    suffix = f"-v{tasks.LATEST_VERSION}"
+    fetch_tasks = [t for name in proto.list_protocols() for t in proto.get_protocol(name).tasks
+                   if t.startswith("ModularFetch")]
+    fetch_tasks += [p.task_id for name in ("reduced", "full")
+                    for p in scaling.get_study(name).points]
+    assert fetch_tasks and all(t.endswith(suffix) for t in fetch_tasks)
