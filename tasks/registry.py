@@ -8,7 +8,7 @@ from typing import Callable
 from .config import TaskConfig, achievable_task, paper_task
 from .fetch_arm import ModularFetchArm
 from .modules import Kind, Module
-from .scene import PHYSICS_V1, PhysicsSettings
+from .scene import PHYSICS_V1, PHYSICS_V2
 from .standin import PointPushStandin, StandinConfig
 
 # Not a benchmark task: a pure-JAX point mass with Reach/Push/Distract and the same interface,
@@ -25,7 +25,7 @@ STANDIN_IDS = (STANDIN_ID, *STANDIN_SERIES)
 
 # Each version of the Fetch task ids, and the physics it pins (see scene.PhysicsSettings).
 # The ids of every version exist side by side, so old records keep their meaning.
-PHYSICS_VERSIONS = {1: PHYSICS_V1, 2: PhysicsSettings()}
+PHYSICS_VERSIONS = {1: PHYSICS_V1, 2: PHYSICS_V2}
 LATEST_VERSION = max(PHYSICS_VERSIONS)
 
 

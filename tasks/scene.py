@@ -59,9 +59,12 @@ class PhysicsSettings:
         return self.timestep * self.n_substeps
 
 
-# The `-v1` task ids' physics, frozen: 2x the substeps of the current version, same grasp quality.
+# Each task-id version's physics, frozen (tasks/registry.py): change the defaults above and add a
+# version here, never edit one. -v1 has 2x the substeps of -v2 and the same grasp quality.
 PHYSICS_V1 = PhysicsSettings(timestep=0.005, n_substeps=8, solver_iterations=4, ls_iterations=4,
                              impratio=1.0)
+PHYSICS_V2 = PhysicsSettings(timestep=0.01, n_substeps=4, solver_iterations=4, ls_iterations=2,
+                             impratio=0.5)
 
 
 def _cube_bodies(n_cubes: int) -> str:

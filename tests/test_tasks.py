@@ -29,11 +29,14 @@ def test_every_version_keeps_its_ids_and_only_the_physics_differs():
     ids = tasks.list_tasks()
     for stem in ("4M", "4M6D", "10A"):
         old, new = (tasks.task_config(tasks.fetch_id(stem, v)) for v in (1, 2))
-        assert old.physics == scene.PHYSICS_V1 and new.physics == scene.PhysicsSettings()
+        assert old.physics == scene.PHYSICS_V1 and new.physics == scene.PHYSICS_V2
         assert old.physics != new.physics
         assert dataclasses.replace(old, physics=new.physics) == new
-    # the -v1 settings are frozen: records made on them keep their meaning
+    # each version's settings are frozen, so records made on them keep their meaning; the
+    # defaults (what TaskConfig() gets) are the latest version's
     assert scene.PHYSICS_V1 == scene.PhysicsSettings(0.005, 8, 4, 4, impratio=1.0)
+    assert scene.PHYSICS_V2 == scene.PhysicsSettings(0.01, 4, 4, 2, impratio=0.5)
+    assert registry.PHYSICS_VERSIONS[registry.LATEST_VERSION] == scene.PhysicsSettings()
     assert ids[0] == tasks.fetch_id("4M") and registry.LATEST_VERSION == 2
     assert len([i for i in ids if i.endswith("-v1") and i.startswith("ModularFetch")]) == 26
 
