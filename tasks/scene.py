@@ -34,7 +34,7 @@ class PhysicsSettings:
 
     Measured with the scripted controller (README, "Physics settings";
     `python benchmarks/scripted_settings.py`). At 0.01 s x 4 substeps with the default
-    impratio of 1, a lifted cube creeps out of the grasp or is squeezed out in ~3 % of
+    impratio of 1, a lifted cube creeps out of the grasp or is squeezed out in 2-5 % of
     episodes; impratio 0.5 (softer finger-cube contacts, like compliant finger pads) holds it
     as well as 0.005 s x 8 does. 2 line-search iterations grasp as well as 4 and cost less.
     """
