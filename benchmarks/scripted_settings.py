@@ -24,18 +24,8 @@ from curious_bench.tasks import scene, scripted
 
 def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> dict:
     env = tasks.make(config)
-
-    def episode(rng, module):
-        state = env.reset(rng, module)
-
-        def step(s, _):
-            s = env.step(s, scripted.scripted_action(env, s))
-            return s, (s.info["outcomes"][module], s.info["gripper"], s.pipeline_state.qpos[3:5])
-
-        state, trace = jax.lax.scan(step, state, None, length=config.episode_length)
-        return state.metrics["success"], trace
-
-    run = jax.jit(jax.vmap(episode, in_axes=(0, None)))
+    run = jax.jit(jax.vmap(lambda rng, m: scripted.scripted_episode(env, rng, m),
+                           in_axes=(0, None)))
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     success, dropped = {}, {}
     for m, module in enumerate(config.modules):
@@ -45,17 +35,9 @@ def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> di
         final, (cube, grip, fingers) = jax.device_get(run(keys, m))
         success[name] = float(final.mean())
         if name.startswith(("push", "pickplace")):
-            dropped[name] = int(_left_the_grasp(env, m, cube, grip, fingers).sum())
+            left = np.asarray(scripted.left_the_grasp(env, m, cube, grip, fingers))
+            dropped[name] = int(left.any(axis=1).sum())
     return {"success": success, "episodes_where_a_lifted_cube_left_the_grasp": dropped}
-
-
-def _left_the_grasp(env, module, cube, grip, fingers) -> np.ndarray:
-    """(episodes,) bool: at some step the cube was lifted but not between the fingers."""
-    lifted = cube[..., 2] > env.modules.goal_low[module, 2] + 0.02
-    offset = cube - grip
-    between = (offset[..., 1] < fingers[..., 0]) & (-offset[..., 1] < fingers[..., 1])
-    near = np.linalg.norm(offset, axis=-1) < 0.03
-    return (lifted & ~(between & near)).any(axis=1)
 
 
 def markdown_table(path: pathlib.Path) -> str:

@@ -49,8 +49,8 @@ def _fetch_stems() -> dict[str, Callable[..., TaskConfig]]:
 def _build_registry() -> dict[str, Callable[[], TaskConfig | StandinConfig]]:
     tasks: dict[str, Callable[[], TaskConfig | StandinConfig]] = {}
     for version in sorted(PHYSICS_VERSIONS, reverse=True):  # latest first in listings
+        physics = PHYSICS_VERSIONS[version]
         for stem, build in _fetch_stems().items():
-            physics = PHYSICS_VERSIONS[version]
             tasks[fetch_id(stem, version)] = lambda b=build, p=physics: b(physics=p)
     tasks[STANDIN_ID] = StandinConfig
     for task_id, modules in STANDIN_SERIES.items():

@@ -48,11 +48,12 @@ class PhysicsSettings:
     impratio: float = 0.5
 
     def __post_init__(self):
-        if self.timestep <= 0 or self.n_substeps < 1:
-            raise ValueError(f"timestep must be > 0 and n_substeps >= 1, got {self.timestep}, "
-                             f"{self.n_substeps}")
-        if self.solver_iterations < 1 or self.ls_iterations < 1 or self.impratio <= 0:
-            raise ValueError("solver_iterations and ls_iterations must be >= 1 and impratio > 0")
+        for name, low in (("timestep", 0.0), ("impratio", 0.0)):
+            if not getattr(self, name) > low:
+                raise ValueError(f"{name} must be > {low}, got {getattr(self, name)}")
+        for name in ("n_substeps", "solver_iterations", "ls_iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
 
     @property
     def control_dt(self) -> float:

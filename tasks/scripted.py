@@ -73,3 +73,26 @@ def scripted_action(env: ModularFetchArm, state) -> jax.Array:
     idle = act(grip, OPEN)  # distractors: nothing to do
     return jnp.select([kind == Kind.REACH, kind == Kind.STACK, kind == Kind.DISTRACT],
                       [reach, stack, idle], carry)
+
+
+def scripted_episode(env: ModularFetchArm, rng: jax.Array, module) -> tuple:
+    """One scripted episode: final-step success and, per step, the module's outcome, the grip
+    site and the two finger joints (what `left_the_grasp` reads). Pure: jit/vmap it."""
+    state = env.reset(rng, module)
+
+    def step(s, _):
+        s = env.step(s, scripted_action(env, s))
+        return s, (s.info["outcomes"][module], s.info["gripper"], s.pipeline_state.qpos[3:5])
+
+    state, trace = jax.lax.scan(step, state, None, length=env.config.episode_length)
+    return state.metrics["success"], trace
+
+
+def left_the_grasp(env: ModularFetchArm, module: int, cube, grip, fingers):
+    """(..., T) traces -> (..., T) bool: the cube is lifted but not held, i.e. its centre is not
+    between the two finger planes or not within 3 cm of the grip site."""
+    lifted = cube[..., 2] > env.modules.goal_low[module, 2] + 0.02
+    offset = cube - grip
+    between = (offset[..., 1] < fingers[..., 0]) & (-offset[..., 1] < fingers[..., 1])
+    near = jnp.linalg.norm(offset, axis=-1) < 0.03
+    return lifted & ~(between & near)

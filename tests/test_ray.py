@@ -20,22 +20,24 @@ from curious_bench.store import Store
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 
-def fail_first_time(marker: str) -> str:
-    """Raises on the first call for `marker` (leaving the file behind), returns on later ones."""
+def _raise_first_time(marker: str, error: type[Exception], message: str) -> str:
+    """Raises `error` on the first call for `marker` (leaving the file behind), returns on
+    later ones."""
     path = pathlib.Path(marker)
     if not path.exists():
         path.write_text("failed once")
-        raise RuntimeError(f"first attempt for {path.name} fails")
+        raise error(message.format(name=path.name))
     return path.name
+
+
+def fail_first_time(marker: str) -> str:
+    """A transient failure: a RuntimeError on the first call only."""
+    return _raise_first_time(marker, RuntimeError, "first attempt for {name} fails")
 
 
 def bad_input_first_time(marker: str) -> str:
     """Like `fail_first_time`, with the `UserError` that bad input raises."""
-    path = pathlib.Path(marker)
-    if not path.exists():
-        path.write_text("failed once")
-        raise UserError(f"bad input {path.name}")
-    return path.name
+    return _raise_first_time(marker, UserError, "bad input {name}")
 
 
 @pytest.fixture(scope="module")

@@ -13,22 +13,10 @@ EPISODES = 32
 
 @pytest.fixture(scope="module")
 def scripted_rollouts(paper_env):
-    env = paper_env
-
-    def episode(rng, module):
-        state = env.reset(rng, module)
-
-        def body(s, _):
-            s = env.step(s, scripted.scripted_action(env, s))
-            fingers = s.pipeline_state.qpos[3:5]
-            return s, (s.info["outcomes"][module], s.info["gripper"], fingers)
-
-        state, trace = jax.lax.scan(body, state, None, length=env.config.episode_length)
-        return state.metrics["success"], trace
-
-    run = jax.jit(jax.vmap(episode, in_axes=(0, None)))
+    run = jax.jit(jax.vmap(lambda rng, m: scripted.scripted_episode(paper_env, rng, m),
+                           in_axes=(0, None)))
     keys = jax.random.split(jax.random.PRNGKey(7), EPISODES)
-    return {m: jax.device_get(run(keys, m)) for m in range(env.num_modules)}
+    return {m: jax.device_get(run(keys, m)) for m in range(paper_env.num_modules)}
 
 
 @pytest.mark.parametrize("name", ["reach", "push0", "pickplace0", "stack0on1"])
@@ -43,11 +31,8 @@ def test_lifted_cube_stays_between_fingers(paper_env, scripted_rollouts):
     _, (cube, grip, fingers) = scripted_rollouts[module]
     lifted = cube[..., 2] > paper_env.modules.goal_low[module, 2] + 0.02
     assert lifted.sum() > 100, "the controller should lift the cube in many steps"
-    offset = cube - grip
-    # Held: the cube's centre is between the two finger planes and close to the grip site.
-    between = (offset[..., 1] < fingers[..., 0]) & (-offset[..., 1] < fingers[..., 1])
-    near = np.linalg.norm(offset, axis=-1) < 0.03
-    assert np.all((between & near)[lifted]), "a lifted cube left the grasp"
+    left = np.asarray(scripted.left_the_grasp(paper_env, module, cube, grip, fingers))
+    assert not left.any(), f"a lifted cube left the grasp in {left.any(axis=1).sum()} episode(s)"
 
 
 def test_scripted_controller_never_solves_distractors(paper_env, scripted_rollouts):

@@ -46,7 +46,7 @@ def test_impossible_physics_settings_raise_value_error():
 
     for kwargs in (dict(timestep=0.0), dict(n_substeps=0), dict(ls_iterations=0),
                    dict(impratio=0.0)):
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError, match=next(iter(kwargs))):
             scene.PhysicsSettings(**kwargs)
 
 
