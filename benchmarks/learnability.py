@@ -1,0 +1,138 @@
+"""Learnability of one cube module alone: evaluation success against env steps, resumable.
+
+    python benchmarks/learnability.py --module push0 --out leaderboard/benchmarks/learnability_push0.json
+
+Trains `--agent` (default muvfa-random: with one module this is DDPG + HER) on a task variant
+of the Modular Fetch Arm whose only module is `--module` (push0, pickplace0, stack0on1, ...;
+the current task version's physics and goal spaces), over `--seeds` vmapped seeds, one jitted
+epoch at a time. The default budget is the original code's 19 workers: 38 episodes and 40
+updates at batch 4 864 (19 x 256) per cycle, 50 cycles per epoch (95 000 env steps and 2 000
+updates per epoch), with a replay buffer of 40 000 episodes, every episode of a 2 M-step run
+(the original's buffers never filled; about 7.7 KB per episode of a 1-cube task).
+
+After every epoch the record (`--out`, JSON) is rewritten and the whole training state is
+checkpointed under `--work-dir`; rerunning the same command resumes from the last checkpoint
+and extends the record, so a run can stop and go on later. `--epochs` may grow between runs;
+the other arguments must stay the same (the checkpoint's metadata is checked).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import pathlib
+import sys
+import time
+
+import jax
+import numpy as np
+
+from curious_bench import cli, runner, tasks
+from curious_bench.baselines import agents
+from curious_bench.baselines import checkpoint as ckpt
+from curious_bench.baselines import train as tr
+from curious_bench.tasks import modules as mod
+
+# Every single-module variant a learnability run can use: (module, cubes the scene needs).
+MODULES = {m.name: (m, max(m.cube, m.target) + 1)
+           for m in (mod.Module(mod.Kind.PUSH, c) for c in range(2))}
+MODULES.update({m.name: (m, max(m.cube, m.target) + 1)
+                for m in (mod.Module(mod.Kind.PICK_PLACE, c) for c in range(2))})
+MODULES.update({m.name: (m, 2) for m in (mod.Module(mod.Kind.STACK, 0, 1),
+                                         mod.Module(mod.Kind.STACK, 1, 0))})
+# Arguments that define the run: a resumed run must use the same ones.
+IDENTITY = ("module", "agent", "seeds", "n_envs", "cycles", "updates", "batch_size", "n_eval",
+            "buffer_episodes")
+
+
+def parse(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--module", default="push0", choices=sorted(MODULES))
+    p.add_argument("--agent", default="muvfa-random")
+    p.add_argument("--seeds", type=int, default=2)
+    p.add_argument("--epochs", type=int, default=13, help="total epochs (a resumed run goes on)")
+    p.add_argument("--n-envs", type=int, default=38, help="episodes per cycle")
+    p.add_argument("--cycles", type=int, default=50, help="cycles per epoch")
+    p.add_argument("--updates", type=int, default=40, help="updates per cycle")
+    p.add_argument("--batch-size", type=int, default=4864)
+    p.add_argument("--n-eval", type=int, default=40, help="evaluation goals per epoch")
+    p.add_argument("--buffer-episodes", type=int, default=40_000,
+                   help="replay capacity in episodes (default: every episode of 2 M env steps)")
+    p.add_argument("--out", type=pathlib.Path, required=True)
+    p.add_argument("--work-dir", type=pathlib.Path, default=None,
+                   help="checkpoints (default: results/learnability/<out stem>)")
+    args = p.parse_args(argv)
+    for name in ("seeds", "epochs", "n_envs", "cycles", "updates", "batch_size", "n_eval",
+                 "buffer_episodes"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if args.work_dir is None:
+        args.work_dir = pathlib.Path("results/learnability") / args.out.stem
+    return args
+
+
+def task_for(module_name: str) -> tasks.TaskConfig:
+    module, n_cubes = MODULES[module_name]
+    return tasks.TaskConfig(n_cubes=n_cubes, modules=(module,))
+
+
+def identity(args) -> dict:
+    return {name: getattr(args, name) for name in IDENTITY}
+
+
+def fresh_record(args, task, config) -> dict:
+    return {"command": "python " + " ".join(["benchmarks/learnability.py", *sys.argv[1:]]),
+            "identity": identity(args), "task": repr(task), "train_config": repr(config),
+            "physics": dataclasses.asdict(task.physics), "device": runner.device_description(),
+            "versions": runner.library_versions(), "sessions": [],
+            "env_steps": [], "updates": [], "success": [], "wall_s": []}
+
+
+def main(argv=None) -> None:
+    args = parse(argv)
+    cli.enable_compile_cache()
+    task = task_for(args.module)
+    config = tr.TrainConfig(n_envs=args.n_envs, n_epochs=args.epochs,
+                            cycles_per_epoch=args.cycles, n_updates=args.updates,
+                            batch_size=args.batch_size, buffer_episodes=args.buffer_episodes,
+                            n_eval=args.n_eval)
+    trainer = tr.make_train(tasks.make(task), config, agents.get(args.agent))
+    state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), args.seeds))
+    record = fresh_record(args, task, config)
+    if ckpt.latest_step(args.work_dir) is not None:
+        state, meta = ckpt.restore(args.work_dir, state)
+        if meta["record"]["identity"] != identity(args):
+            sys.exit(f"error: {args.work_dir} holds a run with other arguments "
+                     f"{meta['record']['identity']}; use another --work-dir or the same arguments")
+        record = meta["record"]
+        print(f"resumed from epoch {len(record['env_steps'])} in {args.work_dir}", flush=True)
+    done = len(record["env_steps"])
+    session = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+               "device": runner.device_description(), "versions": runner.library_versions(),
+               "from_epoch": done}
+    start = time.perf_counter()
+    epoch = jax.jit(jax.vmap(lambda s: trainer.run(s, 1))).lower(state).compile()
+    session["compile_s"] = round(time.perf_counter() - start, 1)
+    record["sessions"].append(session)
+    wall_before = record["wall_s"][-1] if record["wall_s"] else 0.0
+    start = time.perf_counter()
+    for _ in range(done, args.epochs):
+        state, records = jax.block_until_ready(epoch(state))
+        record["env_steps"].append(int(np.asarray(records["env_steps"])[0, 0]))
+        record["updates"].append(len(record["env_steps"]) * args.cycles * args.updates)
+        record["success"].append(np.asarray(records["eval_success_mean"])[:, 0].tolist())
+        record["wall_s"].append(round(wall_before + time.perf_counter() - start, 1))
+        print(f"epoch {len(record['env_steps'])}/{args.epochs}: {record['env_steps'][-1]:>9} env "
+              f"steps/seed, success per seed {np.round(record['success'][-1], 2)}, "
+              f"{record['wall_s'][-1]:.0f} s", flush=True)
+        ckpt.save(args.work_dir, state, {"record": record}, keep=2)  # state first, then record
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.out.with_suffix(".tmp")
+        tmp.write_text(json.dumps(record, indent=1) + "\n")
+        tmp.replace(args.out)
+
+
+if __name__ == "__main__":
+    main()
