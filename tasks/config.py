@@ -50,6 +50,8 @@ def paper_task(n_distractors: int = 0, **kwargs) -> TaskConfig:
                       modules=mod.paper_modules(n_distractors), **kwargs)
 
 
-def achievable_task(n_modules: int, **kwargs) -> TaskConfig:
+def achievable_task(n_modules: int, n_distractors: int = 0, **kwargs) -> TaskConfig:
+    """The first `n_modules` of the achievable series, plus `n_distractors` distractor modules."""
     modules, cubes = mod.achievable_series(n_modules)
-    return TaskConfig(n_cubes=cubes, modules=modules, **kwargs)
+    return TaskConfig(n_cubes=cubes, n_distractors=n_distractors,
+                      modules=modules + mod.distractor_modules(n_distractors), **kwargs)

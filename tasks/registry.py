@@ -43,6 +43,10 @@ def _fetch_stems() -> dict[str, Callable[..., TaskConfig]]:
     # Series (b): 1..13 achievable modules from 1..3 cubes (see modules.achievable_series).
     for n in range(1, 14):
         stems[f"{n}A"] = lambda n=n, **kw: achievable_task(n, **kw)
+    # Series (c): Reach (the module a CPU budget learns) plus d distractor modules, 1 + d modules
+    # up to 16: the CPU tiers' distractor series, where module selection decides what is learned.
+    for d in range(1, 16):
+        stems[f"1A{d}D"] = lambda d=d, **kw: achievable_task(1, n_distractors=d, **kw)
     return stems
 
 
@@ -62,7 +66,7 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    return list(TASKS)  # latest version first: 4M, 4M1D..4M12D, 1A..13A; then -v1; stand-ins
+    return list(TASKS)  # latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D; then -v1; stand-ins
 
 
 def task_config(task_id: str) -> TaskConfig | StandinConfig:
