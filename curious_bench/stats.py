@@ -11,6 +11,10 @@
 - `iqm` / `iqm_ci`: interquartile mean (25 % trimmed mean) with a percentile-bootstrap CI.
 - `auc`: the trapezoid area under a learning curve over its x axis (epochs, or env steps),
   divided by the x span: the time-averaged success between the first and the last point.
+- `time_to_competence`: per module, the env steps at which eval success first reaches a
+  threshold, right-censored at the budget (`Censored`); `censored_ranks` turns such times into
+  values a rank test can compare (a censored time ties with every other censored time and is
+  later than every observed one), and `time_significance` marks them (lower is better).
 """
 
 from __future__ import annotations
@@ -127,3 +131,73 @@ def _sample(x, name: str) -> np.ndarray:
     if x.size == 0:
         raise ValueError(f"sample {name} has no finite values")
     return x
+
+
+# -- time to competence (right-censored) ---------------------------------------------------------
+COMPETENCE_THRESHOLDS = (0.5, 0.9)
+
+
+class Censored(NamedTuple):
+    """Env steps until a threshold was first reached (per module); where `censored`, it was not
+    reached by the end of the run and `steps` holds the budget (the last epoch's env steps)."""
+
+    steps: np.ndarray  # (N,) float; NaN where a module was never evaluated (distractors)
+    censored: np.ndarray  # (N,) bool
+
+
+def time_to_competence(success, env_steps, threshold: float) -> Censored:
+    """First env steps at which `success` (epochs, N) reaches `threshold`, per module.
+
+    Epochs where a module was not evaluated (NaN) never count as reaching it; a module with no
+    evaluated epoch at all gets NaN. Never reached: censored at `env_steps[-1]`."""
+    success = np.asarray(success, float)
+    env_steps = np.asarray(env_steps, float)
+    if success.ndim != 2 or success.shape[0] != env_steps.shape[0] or env_steps.size == 0:
+        raise ValueError(f"need success (epochs, N) and env_steps (epochs,), got "
+                         f"{success.shape} and {env_steps.shape}")
+    reached = np.nan_to_num(success, nan=-1.0) >= threshold
+    first = np.argmax(reached, axis=0)
+    hit = reached.any(axis=0)
+    steps = np.where(hit, env_steps[first], env_steps[-1])
+    steps = np.where(np.isfinite(success).any(axis=0), steps, np.nan)
+    return Censored(steps, ~hit & np.isfinite(steps))
+
+
+def censored_ranks(steps, censored) -> np.ndarray:
+    """Times a rank test can compare: censored ones become one step past the largest budget in
+    the sample, so they tie with each other and rank after every observed time."""
+    steps, censored = np.asarray(steps, float), np.asarray(censored, bool)
+    later = np.nanmax(steps) + 1.0 if np.isfinite(steps).any() else 1.0
+    return np.where(censored, later, steps)
+
+
+def time_significance(steps, censored, base_steps, base_censored, alpha: float = ALPHA) -> str:
+    """Like `significance`, for censored times to competence where lower is better: '▲' when
+    these times are significantly shorter than the baseline's (one-tailed Mann-Whitney on
+    `censored_ranks` of the pooled sample), '▼' when longer."""
+    pooled = censored_ranks(np.concatenate([steps, base_steps]),
+                            np.concatenate([censored, base_censored]))
+    mine, base = pooled[:len(steps)], pooled[len(steps):]
+    return significance(-mine, -base, alpha)
+
+
+def median_time(steps, censored) -> tuple[float, bool]:
+    """The (lower, for an even count) median time over seeds, and whether it is censored: then
+    the median is only known to exceed the budget (half the seeds or more never got there)."""
+    ranks = censored_ranks(steps, censored)
+    ranks = ranks[np.isfinite(ranks)]
+    if ranks.size == 0:
+        return float("nan"), False
+    budget = float(np.nanmax(np.where(censored, steps, np.nan))) if np.any(censored) else None
+    med = float(np.quantile(ranks, 0.5, method="inverted_cdf"))
+    if budget is not None and med > budget:
+        return budget, True
+    return med, False
+
+
+def format_time(steps: float, censored: bool) -> str:
+    """'24k', '>80k' (censored at the budget), '' for NaN."""
+    if not np.isfinite(steps):
+        return ""
+    text = f"{steps / 1000:.0f}k" if steps >= 1000 else f"{steps:.0f}"
+    return (">" if censored else "") + text

@@ -124,3 +124,53 @@ def test_auc_is_normalised_trapezoid():
 def test_empty_sample_is_an_error():
     with pytest.raises(ValueError, match="no finite values"):
         stats.iqm([np.nan])
+
+
+# -- time to competence, right-censored ----------------------------------------------------------
+
+def test_time_to_competence_first_crossing_censoring_and_unevaluated():
+    env_steps = np.array([100, 200, 300, 400])
+    success = np.array([[0.2, 0.0, np.nan, np.nan],   # module 0 reaches 0.5 at 200, 0.9 at 400
+                        [0.6, 0.1, 0.9, np.nan],      # module 1 never: censored at 400
+                        [0.4, 0.2, np.nan, np.nan],   # module 2: NaN epochs never count
+                        [0.9, 0.3, 0.95, np.nan]])    # module 3 is never evaluated: NaN
+    half = stats.time_to_competence(success, env_steps, 0.5)
+    np.testing.assert_array_equal(half.steps[:3], [200, 400, 200])
+    assert np.isnan(half.steps[3])
+    np.testing.assert_array_equal(half.censored, [False, True, False, False])
+    high = stats.time_to_competence(success, env_steps, 0.9)
+    np.testing.assert_array_equal(high.steps[:3], [400, 400, 200])
+    np.testing.assert_array_equal(high.censored, [False, True, False, False])
+    with pytest.raises(ValueError, match="epochs"):
+        stats.time_to_competence(success[:, 0], env_steps, 0.5)
+
+
+def test_censored_times_rank_after_every_observed_time():
+    # A seed that reached competence in the very last epoch (400) must rank before one that
+    # never did (censored at 400): the two are not tied.
+    ranks = stats.censored_ranks([400, 400, 100], [False, True, True])
+    assert ranks[0] < ranks[1] == ranks[2]
+
+
+def test_time_significance_lower_is_better_with_censoring():
+    budget = 1000.0
+    fast = np.array([100, 200, 300, 400, 500.0])
+    slow = np.full(5, budget)  # never reached: all censored at the budget
+    none, every = np.zeros(5, bool), np.ones(5, bool)
+    assert stats.time_significance(fast, none, slow, every) == "▲"  # p = 1/252 < 0.01
+    assert stats.time_significance(slow, every, fast, none) == "▼"
+    assert stats.time_significance(slow, every, slow, every) == ""  # all tied: no evidence
+    # Reaching it in the last epoch still beats never reaching it.
+    last = np.full(5, budget)
+    assert stats.time_significance(last, none, slow, every) == "▲"
+    assert stats.time_significance(fast[:3], none[:3], slow[:3], every[:3]) == stats.NOT_TESTABLE
+
+
+def test_median_time_is_censored_when_half_the_seeds_never_got_there():
+    assert stats.median_time([100, 200, 300], [False] * 3) == (200.0, False)
+    assert stats.median_time([100, 200, 1000, 1000, 1000], [False, False, True, True, True]) \
+        == (1000.0, True)
+    assert stats.median_time([100, 200, 300, 1000], [False, False, False, True]) == (200.0, False)
+    assert stats.format_time(1000.0, True) == ">1k"
+    assert stats.format_time(24_000.0, False) == "24k"
+    assert stats.format_time(float("nan"), False) == ""
