@@ -62,6 +62,9 @@ class Row:
     env_steps: int
     wall_time: float  # the cell's wall time (all its seeds, compile included), mean over cells
     device: str
+    # Time to competence per (module, threshold): (median env steps over seeds, censored, mark).
+    times: dict[tuple[str, float], tuple[float, bool, str]] = dataclasses.field(
+        default_factory=dict)
     final_mark: str = ""
     auc_mark: str = ""
 
@@ -99,6 +102,16 @@ def _auc(t: Trial) -> float:
     return float(stats.auc(t.epochs["success_mean"], t.epochs["env_steps"]))
 
 
+def competence_times(trials: list[Trial], threshold: float) -> dict[str, stats.Censored]:
+    """Per achievable module: its time to `threshold` over the seeds, (seeds,) arrays each."""
+    first = trials[0]
+    per_seed = [stats.time_to_competence(t.epochs["success"], t.epochs["env_steps"], threshold)
+                for t in trials]
+    return {first.module_names[m]: stats.Censored(np.array([c.steps[m] for c in per_seed]),
+                                                   np.array([c.censored[m] for c in per_seed]))
+            for m in np.flatnonzero(first.achievable)}
+
+
 def summarize(key: Key, trials: list[Trial]) -> Row:
     finals, aucs = [_final(t) for t in trials], [_auc(t) for t in trials]
     first = trials[0]
@@ -107,7 +120,10 @@ def summarize(key: Key, trials: list[Trial]) -> Row:
     per_module = np.nanmean(np.stack([t.epochs["success"][-1, achievable] for t in trials]),
                             axis=0)  # a module a seed never evaluated does not count as NaN
     modules = {names[m]: float(v) for m, v in zip(achievable, per_module)}
-    return Row(*key, seeds=len(trials), final=float(np.mean(finals)),
+    times = {(name, threshold): (*stats.median_time(*c), "")
+             for threshold in stats.COMPETENCE_THRESHOLDS
+             for name, c in competence_times(trials, threshold).items()}
+    return Row(*key, seeds=len(trials), final=float(np.mean(finals)), times=times,
                final_ci=float(stats.seed_ci(finals)[1]), final_iqm=stats.iqm(finals),
                final_iqm_ci=stats.iqm_ci(finals), auc=float(np.mean(aucs)),
                auc_ci=float(stats.seed_ci(aucs)[1]), modules=modules,
@@ -130,6 +146,13 @@ def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str)
             row.final_mark = stats.significance([_final(t) for t in mine],
                                                 [_final(t) for t in base])
             row.auc_mark = stats.significance([_auc(t) for t in mine], [_auc(t) for t in base])
+            for threshold in stats.COMPETENCE_THRESHOLDS:
+                theirs = competence_times(base, threshold)
+                for name, c in competence_times(mine, threshold).items():
+                    if name in theirs and (name, threshold) in row.times:
+                        median, censored, _ = row.times[name, threshold]
+                        row.times[name, threshold] = (median, censored, stats.time_significance(
+                            *c, *theirs[name]))
 
 
 def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE) -> list[Row]:
@@ -141,7 +164,8 @@ def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE) -> list[Ro
 
 # -- table formats -----------------------------------------------------------------------------
 COLUMNS = ("protocol", "budget", "task", "agent", "seeds", "final success",
-           "final IQM [95% CI]", "AUC success", "per-module final success", "env steps/seed",
+           "final IQM [95% CI]", "AUC success", "per-module final success",
+           "time to 0.5 / 0.9 success per module (median env steps)", "env steps/seed",
            "cell wall time (s, all seeds, incl. compile)", "device")
 
 
@@ -156,7 +180,27 @@ def notes(baseline: str) -> str:
             f"{stats.min_pvalue(3, 3):.2f}), {NO_BASELINE}: `{baseline}` has no trials there. "
             f"Budget: a hash of the training budget; rows with different hashes are different "
             f"runs. Wall time is the whole cell's (its seeds run vmapped in one program), "
-            f"compilation included.")
+            f"compilation included. Time to competence: the env steps (per seed) at which a "
+            f"module's evaluation success first reaches 0.5 / 0.9, median over seeds; `>N`: "
+            f"censored, half the seeds or more never reached it within the N env steps of the "
+            f"run. Its marks compare the seeds' times with the baseline's (lower is better) by "
+            f"the same one-tailed Mann-Whitney U test, a censored time counting as later than "
+            f"every observed one and tied with the other censored ones.")
+
+
+def _with_mark(text: str, mark: str) -> str:
+    return f"{text} {mark}" if mark and mark != "baseline" else text
+
+
+def _time(row: Row, module: str, threshold: float) -> str:
+    if (module, threshold) not in row.times:
+        return ""
+    median, censored, mark = row.times[module, threshold]
+    return _with_mark(stats.format_time(median, censored), mark)
+
+
+def _times(row: Row, modules) -> str:
+    return ", ".join(f"{m} {_time(row, m, 0.5)} / {_time(row, m, 0.9)}" for m in modules)
 
 
 def _cells(row: Row) -> list[str]:
@@ -166,13 +210,68 @@ def _cells(row: Row) -> list[str]:
     modules = ", ".join(f"{k} {v:.2f}" for k, v in row.modules.items())
     return [f"{row.protocol} v{row.version}", row.budget, row.task, row.agent, str(row.seeds),
             final,
-            f"{row.final_iqm:.3f} [{lo:.3f}, {hi:.3f}]", auc, modules, str(row.env_steps),
-            f"{row.wall_time:.1f}", row.device]
+            f"{row.final_iqm:.3f} [{lo:.3f}, {hi:.3f}]", auc, modules,
+            _times(row, row.modules), str(row.env_steps), f"{row.wall_time:.1f}", row.device]
+
+
+# -- the headline: task x agent for each protocol's latest version -------------------------------
+class Headline(NamedTuple):
+    title: str
+    agents: list[str]
+    rows: list[tuple[str, list[str]]]  # (task, one cell per agent)
+
+
+def _learned(rows: list[Row]) -> list[str]:
+    """Modules whose median seed reached 0.5 success for some agent: the ones worth a column."""
+    names = dict.fromkeys(m for r in rows for m in r.modules)
+    return [m for m in names
+            if any((m, 0.5) in r.times and not r.times[m, 0.5][1] for r in rows)]
+
+
+def _headline_cell(row: Row | None, learned: list[str]) -> str:
+    if row is None:
+        return "—"
+    parts = [f"final {_with_mark(f'{row.final:.2f} ± {row.final_ci:.2f}', row.final_mark)}",
+             f"AUC {_with_mark(f'{row.auc:.2f} ± {row.auc_ci:.2f}', row.auc_mark)}"]
+    parts += [f"{m} to 0.5 / 0.9: {_time(row, m, 0.5)} / {_time(row, m, 0.9)}" for m in learned]
+    return "; ".join(parts)
+
+
+def headlines(rows: list[Row]) -> list[Headline]:
+    """One matrix per protocol name, for its latest version only (older versions stay in the
+    full table). A protocol version's budget is fixed, so each task x agent has one row."""
+    latest: dict[str, int] = {}
+    for r in rows:
+        latest[r.protocol] = max(latest.get(r.protocol, r.version), r.version)
+    out = []
+    for protocol, version in latest.items():
+        mine = [r for r in rows if (r.protocol, r.version) == (protocol, version)]
+        agents = list(dict.fromkeys(r.agent for r in mine))
+        matrix = []
+        for task in dict.fromkeys(r.task for r in mine):
+            by_agent = {r.agent: r for r in mine if r.task == task}
+            learned = _learned(list(by_agent.values()))
+            first = next(iter(by_agent.values()))
+            title = task + ("" if learned else " (no module reached 0.5)")
+            matrix.append((f"{title}, {first.seeds} seeds, {first.env_steps} env steps/seed",
+                           [_headline_cell(by_agent.get(a), learned) for a in agents]))
+        out.append(Headline(f"{protocol} v{version}", agents, matrix))
+    return out
+
+
+def headline_markdown(headline: Headline) -> list[str]:
+    lines = [f"## {headline.title}", "", "| task | " + " | ".join(headline.agents) + " |",
+             "|---|" + "---|" * len(headline.agents)]
+    lines += ["| " + " | ".join([task, *cells]) + " |" for task, cells in headline.rows]
+    return lines + [""]
 
 
 def to_markdown(rows: list[Row], baseline: str) -> str:
-    lines = ["# curious_bench leaderboard", "", notes(baseline), "",
-             "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines = ["# curious_bench leaderboard", "", notes(baseline), ""]
+    for headline in headlines(rows):
+        lines += headline_markdown(headline)
+    lines += ["## Every row (all protocol versions and budgets)", "",
+              "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     lines += ["| " + " | ".join(_cells(r)) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
@@ -185,13 +284,18 @@ def to_csv(rows: list[Row]) -> str:
     writer.writerow(["protocol", "protocol_version", "budget", "task", "agent", "seeds", "final",
                      "final_ci95_t", "final_iqm",
                      "final_iqm_lo", "final_iqm_hi", "final_mark", "auc", "auc_ci95_t",
-                     "auc_mark", *[f"final_{m}" for m in modules], "env_steps",
-                     "cell_wall_time_s", "device"])
+                     "auc_mark", *[f"final_{m}" for m in modules],
+                     *[f"t{round(100 * h)}_{m}{part}" for m in modules
+                       for h in stats.COMPETENCE_THRESHOLDS
+                       for part in ("", "_censored", "_mark")],
+                     "env_steps", "cell_wall_time_s", "device"])
     for r in rows:
+        times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
+                 for v in r.times.get((m, h), ("", "", ""))]
         writer.writerow([r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final,
                          r.final_ci, r.final_iqm, *r.final_iqm_ci, r.final_mark, r.auc, r.auc_ci, r.auc_mark,
-                         *[r.modules.get(m, "") for m in modules], r.env_steps, r.wall_time,
-                         r.device])
+                         *[r.modules.get(m, "") for m in modules], *times, r.env_steps,
+                         r.wall_time, r.device])
     return out.getvalue()
 
 
@@ -214,17 +318,26 @@ def records_csv(trials: list[Trial]) -> str:
     return out.getvalue()
 
 
+def _html_table(header, rows) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>"
+                   for cells in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
 def to_html(rows: list[Row], baseline: str, images: list[tuple[str, str]]) -> str:
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in _cells(r)) + "</tr>"
-                   for r in rows)
+    tops = "".join(f"<h2>{html.escape(h.title)}</h2>"
+                   + _html_table(["task", *h.agents], [[t, *c] for t, c in h.rows])
+                   for h in headlines(rows))
     figs = "".join(f'<figure><img src="{html.escape(src)}" alt="{html.escape(cap)}">'
                    f"<figcaption>{html.escape(cap)}</figcaption></figure>" for cap, src in images)
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>curious_bench leaderboard"
             f"</title><style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:"
             f"collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;font-size:90%}}"
             f"img{{max-width:100%}}</style></head><body><h1>curious_bench leaderboard</h1>"
-            f"<p>{html.escape(notes(baseline))}</p><table><tr>{head}</tr>{body}</table>"
+            f"{tops}<h2>Every row (all protocol versions and budgets)</h2>"
+            f"{_html_table(COLUMNS, [_cells(r) for r in rows])}"
+            f"<p>{html.escape(notes(baseline))}</p>"
             f"<h2>Figures</h2>{figs}"
             f"</body></html>\n")
 

@@ -16,19 +16,22 @@ OTHER_BUDGET = dataclasses.replace(BUDGET, n_epochs=3)
 
 
 def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUDGET,
-           modules=(0.5, 0.5), tag=""):
-    """One finished trial whose last epoch has achievable success `final`."""
+           modules=(0.5, 0.5), tag="", curve=None):
+    """One finished trial whose last epoch has achievable success `final`; `curve`: optional
+    per-epoch (reach, push0) success, one pair per epoch (default: `modules` every epoch)."""
     tid = f"{protocol}-{version}-{proto.budget_digest(budget)}-{agent}-{seed}{tag}"
     config = {"train": proto._jsonable(budget), "seed": seed, "tag": tag}
+    curve = [modules, modules] if curve is None else curve
+    n = len(curve)
     trial = dict(trial_id=tid, cell_id="c", protocol=protocol, protocol_version=version,
                  task="PointPush-Standin-v1", agent=agent, seed=seed,
-                 config_json=json.dumps(config), n_epochs=2,
+                 config_json=json.dumps(config), n_epochs=n,
                  module_names_json='["reach", "push0", "distract0"]',
-                 achievable_json="[true, true, false]", env_steps=200, wall_time=10.0)
+                 achievable_json="[true, true, false]", env_steps=100 * n, wall_time=10.0)
     epochs = [dict(trial_id=tid, epoch=e + 1, env_steps=100 * (e + 1), wall_time=5.0 * (e + 1),
-                   success_mean=final * (e + 1) / 2,
-                   success_json=to_json([*modules, np.nan]), metrics_json="{}")
-              for e in range(2)]
+                   success_mean=final * (e + 1) / n,
+                   success_json=to_json([*curve[e], np.nan]), metrics_json="{}")
+              for e in range(n)]
     store.write_finished([trial], epochs)
 
 
@@ -102,3 +105,37 @@ def test_write_draws_one_figure_set_per_budget(store, tmp_path):
     curves = sorted((tmp_path / "board" / "figures").glob("*_curves.png"))
     assert len(curves) == 2
     assert len(paths["csv"].read_text().splitlines()) == 3  # header + one row per budget
+
+
+def test_time_to_competence_known_answer_with_censoring(store, tmp_path):
+    # curious: reach hits 0.5 at epoch 1 (100 steps) and 0.9 at epoch 2 (200); push0 never.
+    # muvfa-random: reach 0.5 at 300, never 0.9 (censored at the 400-step budget).
+    for seed in range(5):
+        _trial(store, "curious", seed, 0.5,
+               curve=[(0.6, 0.0), (0.9, 0.0), (1.0, 0.1), (1.0, 0.2)])
+        _trial(store, "muvfa-random", seed, 0.3,
+               curve=[(0.0, 0.0), (0.2, 0.0), (0.5, 0.0), (0.6, 0.1)])
+    rows = {r.agent: r for r in lb.build_rows(store.trials())}
+    cur, rnd = rows["curious"].times, rows["muvfa-random"].times
+    assert cur["reach", 0.5] == (100.0, False, "▲") and cur["reach", 0.9] == (200.0, False, "▲")
+    assert rnd["reach", 0.5] == (300.0, False, "") and rnd["reach", 0.9] == (400.0, True, "")
+    assert cur["push0", 0.5] == (400.0, True, "")  # both censored: tied, no mark
+    md = lb.to_markdown(list(rows.values()), lb.DEFAULT_BASELINE)
+    headline = md.split("## Every row")[0]
+    assert "## smoke v1" in headline
+    assert "reach to 0.5 / 0.9: 100 ▲ / 200 ▲" in headline  # curious's headline cell
+    assert "reach to 0.5 / 0.9: 300 / >400" in headline
+    assert "push0 to" not in headline  # no agent's median seed reached 0.5 on push0
+    paths = lb.write(store.path, tmp_path / "board", with_figures=False)
+    header = paths["csv"].read_text().splitlines()[0].split(",")
+    assert {"t50_reach", "t90_reach_censored", "t90_reach_mark"} <= set(header)
+
+
+def test_headline_shows_only_the_latest_version(store):
+    for seed in range(2):
+        _trial(store, "curious", seed, 0.5)
+        _trial(store, "curious", seed, 0.1, version=2)
+    md = lb.to_markdown(lb.build_rows(store.trials()), lb.DEFAULT_BASELINE)
+    headline, full = md.split("## Every row")
+    assert "## smoke v2" in headline and "smoke v1" not in headline
+    assert "smoke v1" in full and "smoke v2" in full
