@@ -6,8 +6,8 @@ rollouts, batch and buffer sizes). Change what a protocol means and you bump its
 old store rows are never mistaken for new ones: a trial's id hashes the fully resolved config.
 
     smoke  CI, about a minute: the pure-JAX stand-in task, tiny budget
-    quick  a CPU user's hour: the 4-module task with and without distractors
-    paper  SPEC §3: 10 seeds at the original budget (GPU or cluster)
+    quick  a CPU user's hour: the 4-module task, and Reach among 15 distractors; 5 seeds
+    paper  SPEC §3: 10 seeds at the original budget, batch 4 864 (GPU or cluster)
 """
 
 from __future__ import annotations
@@ -25,21 +25,58 @@ from curious_bench.baselines.train import TrainConfig
 
 STANDIN_TASK = "PointPush-Standin-v1"
 
-# Budgets in one place. `quick` is a placeholder until the lead measures throughput.
+# Budgets in one place. The CPU tiers are sized from two measured costs on a 2-core CPU: the
+# learner does about 70 000 sample-updates/s (compute-bound) and training physics about 3 500
+# (2 cubes) to 5 500 (1 cube) env steps/s. Reach needs about 1e5 sample-updates alone, Push about
+# 1e8 (benchmarks/learnability.py), so a CPU tier can teach Reach-level modules, never Push.
+# Module selection then matters only if the selector sees enough self-evaluations of the module
+# being learned: `tier_summary` reports them per module and epoch next to the sample-updates per
+# env step, for the README's tier table.
 BUDGETS: dict[str, TrainConfig] = {
     "smoke": TrainConfig(n_envs=2, n_epochs=2, cycles_per_epoch=2, n_updates=2, batch_size=16,
                          buffer_episodes=8, n_eval=4),
-    # Sized on this 2-core CPU (see the README): 20 000 env steps and 2 000 updates per seed.
-    "quick": TrainConfig(n_envs=4, n_epochs=20, cycles_per_epoch=5, n_updates=20,
-                         batch_size=128, buffer_episodes=1_000, n_eval=20),
-    # The reduced scaling study: 10 cells of 2 seeds with 10 000 env steps per seed.
-    "scaling-reduced": TrainConfig(n_envs=4, n_epochs=10, cycles_per_epoch=5, n_updates=20,
-                                   batch_size=128, buffer_episodes=1_000, n_eval=20),
+    # quick v3: 100 rollouts (10 self-evaluations) and 500 updates at batch 256 per epoch, 20
+    # epochs: 100 000 env steps and 2.56 M sample-updates per seed; every episode is kept.
+    "quick": TrainConfig(n_envs=20, n_epochs=20, cycles_per_epoch=5, n_updates=100,
+                         batch_size=256, buffer_episodes=2_000, n_eval=20),
+    # The reduced scaling study v3: quick's epochs, 16 of them (80 000 env steps per seed).
+    "scaling-reduced": TrainConfig(n_envs=20, n_epochs=16, cycles_per_epoch=5, n_updates=100,
+                                   batch_size=256, buffer_episodes=1_600, n_eval=20),
     # SPEC §2/§3: 19 workers x 2 rollouts x 25 cycles = 950 episodes and 25 x 100 = 2 500
-    # updates per epoch, 316 epochs, 95 evaluation rollouts, batch 256, 1e6 transitions.
+    # updates per epoch, 316 epochs, 95 evaluation rollouts. The original averaged 19 workers'
+    # gradients of 256 transitions each: one update saw 4 864 transitions. It never evicted an
+    # episode (300 200 per run); we keep the newest 150 100 (7.5 M transitions, half the
+    # run), so that 10 vmapped seeds of the 4M4D task fit one 80 GB GPU (`replay_bytes`).
     "paper": TrainConfig(n_envs=38, n_epochs=316, cycles_per_epoch=25, n_updates=100,
-                         batch_size=256, buffer_episodes=20_000, n_eval=95),
+                         batch_size=4_864, buffer_episodes=150_100, n_eval=95),
 }
+
+
+def tier_summary(train: TrainConfig, num_modules: int, self_eval_p: float = 0.1,
+                 episode_length: int = 50) -> dict:
+    """What a budget gives per seed: env steps, sample-updates and their ratio, and the
+    self-evaluations each module gets per epoch when they are spread uniformly over
+    `num_modules` modules (CURIOUS's competence queues only see those)."""
+    episodes = train.n_envs * train.cycles_per_epoch
+    env_steps = episodes * episode_length * train.n_epochs
+    sample_updates = train.n_updates * train.cycles_per_epoch * train.batch_size * train.n_epochs
+    per_epoch = self_eval_p * episodes / num_modules
+    return {"env_steps": env_steps, "sample_updates": sample_updates,
+            "sample_updates_per_env_step": sample_updates / env_steps,
+            "self_evals_per_module_per_epoch": per_epoch,
+            "self_evals_per_module": per_epoch * train.n_epochs}
+
+
+def replay_bytes(train: TrainConfig, task_id: str) -> int:
+    """Bytes of one seed's replay buffer under `train` on `task_id` (shapes only, no memory)."""
+    import jax
+
+    from curious_bench.baselines import replay
+
+    config = tasks.task_config(task_id)
+    shapes = jax.eval_shape(lambda: replay.init(train.buffer_episodes, config.episode_length,
+                                                config.observation_size, len(config.modules)))
+    return sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(shapes))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,10 +117,11 @@ def _protocols() -> dict[str, Protocol]:
     return {
         "smoke": Protocol("smoke", 1, "CI, about a minute: stand-in task, every agent, tiny budget",
                           (STANDIN_TASK,), every_agent, (0, 1), BUDGETS["smoke"]),
-        "quick": Protocol("quick", 2, "a CPU user's hour: 4 modules with and without distractors",
-                          (tasks.fetch_id("4M"), tasks.fetch_id("4M2D")), every_agent, (0, 1, 2),
-                          BUDGETS["quick"]),
-        "paper": Protocol("paper", 2, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
+        "quick": Protocol("quick", 3, "a CPU user's hour: the 4-module task, and Reach among "
+                          "15 distractors (16 modules), 5 seeds",
+                          (tasks.fetch_id("1A15D"), tasks.fetch_id("4M")), every_agent,
+                          tuple(range(5)), BUDGETS["quick"]),
+        "paper": Protocol("paper", 3, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,
                           tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
     }

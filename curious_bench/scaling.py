@@ -1,16 +1,18 @@
 """The scaling study: results and cost against the number of modules (SPEC §3, issue 6).
 
 Two series of registered tasks, each point one task id:
-  distractors  ModularFetch-4M-v2 and ModularFetch-4M{d}D-v2: the 4 achievable modules plus d
-               distractor modules (4 + d modules, up to 16)
+  distractors  a base task plus d distractor modules: ModularFetch-4M{d}D-v2 (the paper's 4
+               modules, 4 + d up to 16) in `full`; ModularFetch-1A{d}D-v2 (Reach, the module a
+               CPU budget learns, 1 + d up to 16) in `reduced`
   achievable   ModularFetch-{n}A-v2: n achievable modules from 1-3 cubes (up to 13)
 
 Studies (versioned data, like protocols; their cells are stored under protocol `scaling-<name>`):
   smoke    the pure-JAX stand-in (PointPush-Standin-1A/2A-v1, PointPush-Standin-v1 = 2A + 1
            distractor) with 1-3 modules and the smoke budget: exercises the pipeline in tests and
            CI, says nothing about the Fetch tasks
-  reduced  the default, sized for a small CPU: both Fetch series at 1, 4 and 10 modules, 2 seeds,
-           the `scaling-reduced` budget
+  reduced  the default, sized for a small CPU: Reach + 0, 7, 15 distractors and 1, 4, 10
+           achievable modules, 5 seeds, curious / muvfa-random / inverse-competence, the
+           `scaling-reduced` budget
   full     both series to their ends (16 and 13 modules), 10 seeds, the paper's budget
 
 `run(study, store, work_dir, executor)` runs the cells not yet finished (any executor: local or
@@ -49,8 +51,10 @@ class Point:
     task_id: str
 
 
-def distractor_point(d: int) -> Point:
-    return Point(DISTRACTORS, 4 + d, fetch_id("4M" if d == 0 else f"4M{d}D"))
+def distractor_point(d: int, base: str = "4M") -> Point:
+    """The `base` task (`4M`: the paper's 4 modules; `1A`: Reach alone) plus d distractors."""
+    n_base = {"4M": 4, "1A": 1}[base]
+    return Point(DISTRACTORS, n_base + d, fetch_id(base if d == 0 else f"{base}{d}D"))
 
 
 def achievable_point(n: int) -> Point:
@@ -68,6 +72,9 @@ class Study:
     train: TrainConfig
     baseline: str = BASELINE
     chunk_epochs: int = 1  # epochs per jitted call, checkpoints in between (in no id)
+    # The module whose time to competence the tables plot against the number of modules: one
+    # every point has (Reach is in both series), so the times compare across points.
+    competence_module: str = "reach"
 
     @property
     def protocol(self) -> str:
@@ -85,17 +92,19 @@ SMOKE_POINTS = (Point(DISTRACTORS, 2, "PointPush-Standin-2A-v1"),
                 Point(ACHIEVABLE, 1, "PointPush-Standin-1A-v1"),
                 Point(ACHIEVABLE, 2, "PointPush-Standin-2A-v1"))
 COMPARED = ("curious", BASELINE)
+# inverse-competence too: its ranking under distractors is the point of that example agent.
+REDUCED_AGENTS = ("curious", BASELINE, "inverse-competence")
 
 
 def _studies() -> dict[str, Study]:
     return {
         "smoke": Study("smoke", 1, "stand-in, 1-3 modules, smoke budget (tests/CI only)",
                        SMOKE_POINTS, COMPARED, (0, 1), BUDGETS["smoke"]),
-        "reduced": Study("reduced", 2, "Fetch series to 10 modules, 2 seeds, a 10-epoch budget "
-                         "(a CPU's half hour)",
-                         tuple(distractor_point(d) for d in (0, 6))
+        "reduced": Study("reduced", 3, "Reach + 0/7/15 distractors (1-16 modules) and 1/4/10 "
+                         "achievable modules, 5 seeds, a CPU's 80 minutes",
+                         tuple(distractor_point(d, "1A") for d in (0, 7, 15))
                          + tuple(achievable_point(n) for n in (1, 4, 10)),
-                         COMPARED, (0, 1), BUDGETS["scaling-reduced"]),
+                         REDUCED_AGENTS, tuple(range(5)), BUDGETS["scaling-reduced"]),
         "full": Study("full", 2, "both series to 16 / 13 modules, 10 seeds, paper budget",
                       tuple(distractor_point(d) for d in range(13))
                       + tuple(achievable_point(n) for n in range(1, 14)),
@@ -136,9 +145,41 @@ def group_trials(study: Study, trials: list[Trial]) -> dict[tuple[str, str], lis
 
 
 def final_and_auc(trials: list[Trial]) -> tuple[np.ndarray, np.ndarray]:
-    """Per seed: the last epoch's achievable success and the AUC of its curve."""
-    curves = [t.epochs["success_mean"] for t in trials]
-    return (np.asarray([c[-1] for c in curves]), np.asarray([stats.auc(c) for c in curves]))
+    """Per seed: the last epoch's achievable success and the AUC of its curve over env steps
+    (as the leaderboard computes it)."""
+    return (np.asarray([t.epochs["success_mean"][-1] for t in trials]),
+            np.asarray([stats.auc(t.epochs["success_mean"], t.epochs["env_steps"])
+                        for t in trials]))
+
+
+def competence_time(trials: list[Trial], module: str, threshold: float) -> stats.Censored:
+    """Per seed: env steps until `module`'s eval success first reached `threshold` (censored
+    at the budget); NaN for a trial whose task has no such module."""
+    steps, censored = [], []
+    for t in trials:
+        if module not in t.module_names:
+            steps.append(np.nan)
+            censored.append(False)
+            continue
+        m = t.module_names.index(module)
+        c = stats.time_to_competence(t.epochs["success"][:, [m]], t.epochs["env_steps"],
+                                     threshold)
+        steps.append(float(c.steps[0]))
+        censored.append(bool(c.censored[0]))
+    return stats.Censored(np.asarray(steps), np.asarray(censored))
+
+
+def _time_entry(mine: stats.Censored, base: stats.Censored | None, is_base: bool) -> dict:
+    median, censored = stats.median_time(*mine)
+    if is_base:
+        mark = ""
+    elif base is None or not np.isfinite(base.steps).any():
+        mark = NO_BASELINE
+    elif not np.isfinite(mine.steps).any():
+        mark = stats.NOT_TESTABLE
+    else:
+        mark = stats.time_significance(*mine, *base)
+    return dict(median=median, censored=censored, mark=mark)
 
 
 NO_BASELINE = "no baseline"  # the mark when the baseline agent has no finished trials here
@@ -158,17 +199,27 @@ def result_rows(study: Study, trials: list[Trial]) -> list[dict]:
     for p in study.points:
         base = groups.get((p.task_id, study.baseline))
         base_final, base_auc = final_and_auc(base) if base else (None, None)
+        module = study.competence_module
+        base_times = {h: competence_time(base, module, h) for h in stats.COMPETENCE_THRESHOLDS
+                      } if base else {}
         for agent in study.agents:
             if (p.task_id, agent) not in groups:
                 continue
             final, area = final_and_auc(groups[(p.task_id, agent)])
             is_base = agent == study.baseline
             (fm, fh), (am, ah) = stats.seed_ci(final), stats.seed_ci(area)
-            rows.append(dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
-                             seeds=final.size, final=float(fm), final_ci=float(fh),
-                             final_mark="" if is_base else _mark(final, base_final),
-                             auc=float(am), auc_ci=float(ah),
-                             auc_mark="" if is_base else _mark(area, base_auc)))
+            row = dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
+                       seeds=final.size, final=float(fm), final_ci=float(fh),
+                       final_mark="" if is_base else _mark(final, base_final),
+                       auc=float(am), auc_ci=float(ah),
+                       auc_mark="" if is_base else _mark(area, base_auc))
+            for h in stats.COMPETENCE_THRESHOLDS:
+                entry = _time_entry(competence_time(groups[(p.task_id, agent)], module, h),
+                                    base_times.get(h), is_base)
+                row.update({f"t{round(100 * h)}{k if k == '' else '_' + k}": v
+                            for k, v in (("", entry["median"]), ("censored", entry["censored"]),
+                                         ("mark", entry["mark"]))})
+            rows.append(row)
     return rows
 
 
@@ -215,7 +266,8 @@ def tables(study: Study, store: Store) -> tuple[list[dict], list[dict]]:
 
 # -- outputs: Markdown + CSV tables, figures ----------------------------------------------------
 RESULT_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "final", "final_ci",
-                  "final_mark", "auc", "auc_ci", "auc_mark")
+                  "final_mark", "auc", "auc_ci", "auc_mark", "t50", "t50_censored", "t50_mark",
+                  "t90", "t90_censored", "t90_mark")
 COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps_per_s", "compile_s",
                 "wall_s", "peak_memory_mib", "device")
 
@@ -236,17 +288,26 @@ def to_csv(rows: list[dict], columns: tuple[str, ...]) -> str:
 
 def results_markdown(study: Study, rows: list[dict]) -> str:
     """Final and AUC success as mean ± 95 % CI over seeds, with Mann-Whitney marks."""
-    head = ("| series | modules | task | agent | seeds | final success | AUC |\n"
-            "|---|---|---|---|---|---|---|\n")
+    module = study.competence_module
+    head = (f"| series | modules | task | agent | seeds | final success | AUC | {module}: env "
+            f"steps to 0.5 | {module}: env steps to 0.9 |\n"
+            "|---|---|---|---|---|---|---|---|---|\n")
     body = "".join(
         f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {r['seeds']} | "
         f"{r['final']:.3f} ± {r['final_ci']:.3f} {r['final_mark']} | "
-        f"{r['auc']:.3f} ± {r['auc_ci']:.3f} {r['auc_mark']} |\n" for r in rows)
+        f"{r['auc']:.3f} ± {r['auc_ci']:.3f} {r['auc_mark']} | "
+        f"{stats.format_time(r['t50'], r['t50_censored'])} {r['t50_mark']} | "
+        f"{stats.format_time(r['t90'], r['t90_censored'])} {r['t90_mark']} |\n" for r in rows)
     note = (f"\n± is the {stats.SEED_CI} (t(0.975, n - 1) standard errors). ▲ / ▼: better "
             f"/ worse than `{study.baseline}` on the same task, one-tailed Mann-Whitney U, alpha "
             f"{stats.ALPHA}; no mark: tested, no significant difference; {stats.NOT_TESTABLE}: "
             f"too few seeds for alpha = {stats.ALPHA} (even complete separation gives p >= "
-            f"alpha); {NO_BASELINE}: `{study.baseline}` has no finished trials on that task.\n")
+            f"alpha); {NO_BASELINE}: `{study.baseline}` has no finished trials on that task. "
+            f"AUC: the time-average of the achievable success curve over env steps. Env steps "
+            f"to 0.5 / 0.9: until `{module}`'s evaluation success first reached it, median over "
+            f"seeds; `>N`: censored (half the seeds or more never got there in the N env steps "
+            f"of the run); marked by the same test with lower as better, a censored time "
+            f"counting as later than every observed one.\n")
     return head + body + note
 
 

@@ -1,8 +1,9 @@
 """Figures of the scaling study (matplotlib, Agg): rows from `curious_bench.scaling`.
 
-- `results_figure`: final achievable success and AUC against the number of modules, one panel
-  per series and metric, one line per agent with 95 % CI error bars; ▲ / ▼ mark a one-tailed
-  Mann-Whitney difference from the baseline agent (alpha 0.01).
+- `results_figure`: final achievable success, AUC and the study's module's median env steps to
+  0.9 success against the number of modules, one panel per series and metric, one line per agent
+  (95 % CI error bars on success; hollow markers where the median time is censored); ▲ / ▼ mark
+  a one-tailed Mann-Whitney difference from the baseline agent (alpha 0.01).
 - `cost_figure`: training env steps/s, compile time and peak memory against the number of modules.
 """
 
@@ -19,7 +20,8 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from curious_bench.figures import save_figure  # noqa: E402
 
-METRICS = (("final", "final success (achievable)"), ("auc", "AUC success (achievable)"))
+METRICS = (("final", "final success (achievable)"), ("auc", "AUC success (achievable)"),
+           ("t90", "env steps to 0.9 success"))
 COSTS = (("env_steps_per_s", "training env steps / s"), ("compile_s", "compile time (s)"),
          ("peak_memory_mib", "peak memory (MiB)"))
 
@@ -46,14 +48,23 @@ def results_figure(study, rows: list[dict], path: pathlib.Path) -> pathlib.Path:
                 if not picked:
                     continue
                 y = np.asarray([r[key] for r in picked])
-                err = np.asarray([r[f"{key}_ci"] for r in picked])
-                bars = ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=3, label=agent)
+                if key == "t90":  # a median time: hollow markers where it is censored
+                    bars = ax.plot(x, y, marker="o", ms=4, label=agent)
+                    censored = np.asarray([r["t90_censored"] for r in picked], bool)
+                    ax.plot(x[censored], y[censored], "o", ms=8, mfc="none",
+                            color=bars[0].get_color())
+                else:
+                    err = np.asarray([r[f"{key}_ci"] for r in picked])
+                    bars = ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=3, label=agent)
                 for xi, yi, r in zip(x, y, picked):
                     if r[f"{key}_mark"]:
                         ax.annotate(r[f"{key}_mark"], (xi, yi), textcoords="offset points",
                                     xytext=(0, 6), ha="center", color=bars[0].get_color())
-            ax.set(xlabel="number of modules", ylabel=label, ylim=(-0.05, 1.05),
-                   title=f"{name} series")
+            ax.set(xlabel="number of modules", ylabel=label, title=f"{name} series")
+            if key == "t90":
+                ax.set_ylabel(f"{study.competence_module}: {label}\n(median; hollow: censored)")
+            else:
+                ax.set_ylim(-0.05, 1.05)
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)

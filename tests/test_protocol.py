@@ -27,8 +27,30 @@ def test_paper_budget_is_spec_section_3():
     assert len(p.seeds) == 10
     assert b.n_envs * b.cycles_per_epoch == 950  # 19 workers x 2 rollouts x 25 cycles
     assert b.n_updates * b.cycles_per_epoch == 2500
-    assert (b.n_epochs, b.batch_size, b.n_eval) == (316, 256, 95)
-    assert b.buffer_episodes * 50 == 1_000_000
+    # One update saw 19 workers x 256 transitions in the original (averaged MPI gradients).
+    assert (b.n_epochs, b.batch_size, b.n_eval) == (316, 19 * 256, 95)
+    # The original kept every episode (~300 000); the stated bound keeps half the run...
+    run_episodes = b.n_envs * b.cycles_per_epoch * b.n_epochs
+    assert b.buffer_episodes >= run_episodes // 2
+    # ...so that a cell of 10 vmapped seeds of the largest paper task fits one 80 GB GPU.
+    per_seed = proto.replay_bytes(b, "ModularFetch-4M4D-v2")
+    assert 3e9 < per_seed < 3.5e9 and len(p.seeds) * per_seed < 40e9
+
+
+def test_quick_protocol_can_reach_alpha_and_lets_lp_see_the_module_being_learned():
+    from curious_bench import tasks
+
+    p = proto.get_protocol("quick")
+    assert len(p.seeds) >= 5  # 5 vs 5 can reach alpha = 0.01
+    assert set(p.tasks) == {tasks.fetch_id("4M"), tasks.fetch_id("1A15D")}
+    for task in p.tasks:
+        n = len(tasks.task_config(task).modules)
+        tier = proto.tier_summary(p.train, n, agents.get("curious").self_eval_p)
+        # Reach gets at least ~10 self-evaluations in the run even among 16 modules.
+        assert tier["self_evals_per_module"] >= 10, (task, tier)
+    tier = proto.tier_summary(p.train, 16)
+    assert tier["env_steps"] == 100_000 and tier["sample_updates"] == 2_560_000
+    assert tier["self_evals_per_module_per_epoch"] == pytest.approx(0.625)
 
 
 def test_trial_ids_hash_the_resolved_config():

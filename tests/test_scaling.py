@@ -20,24 +20,32 @@ def test_every_point_has_the_number_of_modules_it_claims(name):
     assert len(study.cells()) == len({p.task_id for p in study.points}) * len(study.agents)
 
 
-def test_fetch_studies_reach_ten_modules_in_both_series_and_full_goes_to_the_end():
-    for name, top in (("reduced", (10, 10)), ("full", (16, 13))):
+def test_fetch_studies_reach_sixteen_and_ten_modules_and_full_goes_to_the_end():
+    # Distractor series to 16 modules, achievable series to at least 10; 5 seeds can reach
+    # alpha = 0.01 (3 vs 3 never can).
+    for name, top in (("reduced", (16, 10)), ("full", (16, 13))):
         study = scaling.get_study(name)
         for series, most in zip((scaling.DISTRACTORS, scaling.ACHIEVABLE), top):
             counts = [p.n_modules for p in study.points if p.series == series]
             assert max(counts) == most and all(p.task_id.startswith("ModularFetch-")
                                                for p in study.points)
     assert {p.n_modules for p in scaling.get_study("full").points} == set(range(1, 17))
+    reduced = scaling.get_study("reduced")
+    assert len(reduced.seeds) >= 5 and "inverse-competence" in reduced.agents
+    assert all("reach" in tasks.task_config(p.task_id).module_names for p in reduced.points)
 
 
 def fake_trial(study, task, agent, seed, curve, wall=10.0, compile_time=4.0, steps=1000):
+    """A trial of one achievable module, `reach`, whose success curve is `curve`."""
     meta = dict(task=task, agent=agent, seed=seed, protocol=study.protocol,
                 protocol_version=study.version, wall_time=wall, compile_time=compile_time,
                 env_steps=steps, peak_memory=2**20 * 64, device="1 x cpu:cpu",
-                config_json=json.dumps({}))
+                config_json=json.dumps({}), module_names_json='["reach"]',
+                achievable_json="[true]")
     curve = np.asarray(curve, float)
     epochs = np.arange(1.0, curve.size + 1)
-    return Trial(meta, {"success_mean": curve, "epoch": epochs, "env_steps": steps * epochs,
+    return Trial(meta, {"success_mean": curve, "success": curve[:, None], "epoch": epochs,
+                        "env_steps": steps * epochs,
                         "wall_time": compile_time + (wall - compile_time) * epochs / curve.size})
 
 
@@ -102,3 +110,21 @@ def test_steps_per_second_of_one_chunk_falls_back_to_wall_minus_compile():
 def test_unknown_study_is_a_one_line_error(capsys):
     assert cli_main(["scaling", "--study", "nope"]) == 2
     assert "unknown scaling study 'nope'" in capsys.readouterr().err
+
+
+def test_time_to_competence_columns_known_answer_with_censoring():
+    study = dataclasses.replace(scaling.get_study("smoke"), seeds=tuple(range(5)))
+    point = study.points[0]
+    fast = [[0.6, 0.95, 1.0]] * 5  # reach: 0.5 at 1000 steps, 0.9 at 2000
+    slow = [[0.0, 0.6, 0.8]] * 5  # 0.5 at 2000; 0.9 never (censored at 3000)
+    trials = ([fake_trial(study, point.task_id, "curious", s, c) for s, c in enumerate(fast)]
+              + [fake_trial(study, point.task_id, scaling.BASELINE, s, c)
+                 for s, c in enumerate(slow)])
+    rows = {r["agent"]: r for r in scaling.result_rows(study, trials) if r["series"] ==
+            point.series}
+    cur, base = rows["curious"], rows[scaling.BASELINE]
+    assert (cur["t50"], cur["t50_censored"], cur["t50_mark"]) == (1000.0, False, "▲")
+    assert (cur["t90"], cur["t90_censored"], cur["t90_mark"]) == (2000.0, False, "▲")
+    assert (base["t90"], base["t90_censored"], base["t90_mark"]) == (3000.0, True, "")
+    md = scaling.results_markdown(study, list(rows.values()))
+    assert ">3k" in md and "reach: env steps to 0.9" in md
