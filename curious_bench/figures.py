@@ -71,12 +71,29 @@ def module_curves(trial: Trial, title: str, path: pathlib.Path):
             ax.text(0.5, 0.5, "not recorded by this agent", ha="center", va="center",
                     transform=ax.transAxes, fontsize=9, color="gray")
             continue
-        for m in range(values.shape[1]):
-            if np.isfinite(values[:, m]).any():
-                ax.plot(epochs, values[:, m], label=names[m] if m < len(names) else f"m{m}")
+        for label_m, curve in _module_lines(values, names, trial.achievable):
+            ax.plot(epochs, curve, label=label_m)
         ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
     return save_figure(fig, path)
+
+
+MAX_DISTRACTOR_LINES = 2  # more distractor modules than this are drawn as one mean line
+
+
+def _module_lines(values: np.ndarray, names: list[str], achievable: np.ndarray):
+    """(label, curve) per module to draw; many distractors become one line, their mean (they
+    are interchangeable, and 15 overlapping lines would hide the achievable modules)."""
+    n = values.shape[1]
+    achievable = achievable if achievable.size == n else np.ones(n, bool)
+    distractors = np.flatnonzero(~achievable)
+    grouped = distractors.size > MAX_DISTRACTOR_LINES
+    for m in range(n):
+        if (grouped and not achievable[m]) or not np.isfinite(values[:, m]).any():
+            continue
+        yield (names[m] if m < len(names) else f"m{m}"), values[:, m]
+    if grouped and np.isfinite(values[:, distractors]).any():
+        yield f"{distractors.size} distractors (mean)", np.nanmean(values[:, distractors], axis=1)
 
 
 def save_figure(fig, path: pathlib.Path) -> pathlib.Path:

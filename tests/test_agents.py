@@ -259,9 +259,11 @@ def test_registered_agent_runs_end_to_end(env, name):
 def test_curious_ignores_the_distractor_and_reach_lp_rises():
     """A short CURIOUS run (2 fixed seeds; the window scaled to the budget, l = 10): the
     distractor's LP is 0 throughout and its probability eps/N whenever any LP is positive;
-    while Reach is being learned (its competence strictly between 0 and 1) its LP is more than
-    twice Push's, and by the end it is learned and its competence has caught up. The budget
-    leaves the lagging competence (l = 10 self-evaluations) a few epochs after learning."""
+    while Reach is being learned, in each of the 4 epochs from the one where its competence
+    first exceeds 0.1, Reach's LP and its selection probability are strictly larger than every
+    other module's (the selector follows the LP of the module being learned); by the end it is
+    learned and its competence has caught up. The budget leaves the lagging competence
+    (l = 10 self-evaluations) a few epochs after learning."""
     env = standin.PointPushStandin(standin.StandinConfig(episode_length=25))
     config = tr.TrainConfig(n_envs=16, n_epochs=20, cycles_per_epoch=5, n_updates=20,
                             batch_size=64, buffer_episodes=400, n_eval=8)
@@ -276,11 +278,15 @@ def test_curious_ignores_the_distractor_and_reach_lp_rises():
     np.testing.assert_allclose(probs[..., distract][any_lp], 0.4 / 3, rtol=1e-5)
     np.testing.assert_allclose(probs[..., distract][~any_lp], 1 / 3, rtol=1e-5)
     competence = np.asarray(records["competence"])[..., reach]
-    learning = (competence > 0) & (competence < 1)  # (seeds, epochs): Reach being learned
     for seed in range(2):
-        assert learning[seed].any(), competence
-        assert (lp[seed, learning[seed], reach].mean()
-                > 2 * lp[seed, learning[seed], push].mean()), lp
+        assert (competence[seed] > 0.1).any(), competence
+        start = int(np.argmax(competence[seed] > 0.1))
+        window = slice(start, start + 4)
+        assert competence[seed, window].size == 4, "Reach was learned too late to check"
+        for other in (push, distract):
+            assert np.all(lp[seed, window, reach] > lp[seed, window, other]), (seed, lp[seed])
+            assert np.all(probs[seed, window, reach] > probs[seed, window, other]), (
+                seed, probs[seed])
     late = slice(-5, None)
     assert np.all(records["eval_success"][:, late, reach].mean(1) >= 0.8)
     assert np.all(competence[:, -1] >= 0.8), competence
