@@ -51,6 +51,33 @@ class TrainConfig:
                              f"cycle's n_envs ({self.n_envs}) episodes")
 
 
+@dataclasses.dataclass(frozen=True)
+class SensorPerturbation:
+    """A sensory failure (SPEC §4 finding 5; the original perturbed one module's outcome
+    observations at epoch 250): once `after_epochs` epochs are done, the agent perceives the
+    outcome entity of module `module` (a module name of the task) shifted by `offset` metres,
+    in every rollout and evaluation from then on. Only observations change: the true state,
+    rewards, success and the outcomes HER relabels with stay true, so the module's competence
+    drops until the agent relearns it through its faulty sensor."""
+
+    module: str
+    after_epochs: int
+    offset: tuple[float, float, float] = (0.1, 0.1, 0.0)
+
+    def __post_init__(self):
+        if self.after_epochs < 0:
+            raise ValueError(f"perturbation after_epochs must be >= 0, got {self.after_epochs}")
+        if len(self.offset) != 3:
+            raise ValueError(f"perturbation offset must have 3 coordinates, got {self.offset}")
+
+    def obs_offset(self, env) -> np.ndarray:
+        names = list(env.config.module_names)
+        if self.module not in names:
+            raise ValueError(f"perturbation names module {self.module!r}; the task's modules: "
+                             f"{', '.join(names)}")
+        return env.sensor_offset(names.index(self.module), self.offset)
+
+
 @struct.dataclass
 class TrainState:
     learner: ddpg.Learner
@@ -61,24 +88,28 @@ class TrainState:
 
 
 def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
-            module: jax.Array, noisy) -> tuple[replay.Episodes, jax.Array]:
+            module: jax.Array, noisy, obs_offset: jax.Array | None = None
+            ) -> tuple[replay.Episodes, jax.Array]:
     """One episode of `module`; returns it (no leading axis) and its final-step success.
-    `noisy`: a Python bool, or a traced () bool (self-evaluation rollouts are noise-free)."""
+    `noisy`: a Python bool, or a traced () bool (self-evaluation rollouts are noise-free).
+    `obs_offset`: added to every observation the agent perceives (and stores), or None."""
     reset_key, noise_key = jax.random.split(key)
     first = env.reset(reset_key, module)
+    perceive = (lambda obs: obs) if obs_offset is None else (lambda obs: obs + obs_offset)
 
     def step(state, step_key):
         info = state.info
+        obs = perceive(state.obs)
         goal = learner.layout.policy_goal(info["goals"], info["module"])  # flat HER: all goals
-        action = ddpg.policy(learner, cfg, state.obs, info["module"], goal)
+        action = ddpg.policy(learner, cfg, obs, info["module"], goal)
         if noisy is not False:
             action = jnp.where(noisy, ddpg.explore(step_key, action, cfg), action)
-        seen = (state.obs, info["outcomes"], info["gripper"], info["goals"])
+        seen = (obs, info["outcomes"], info["gripper"], info["goals"])
         return env.step(state, action), (seen, action)
 
     horizon = env.config.episode_length
     last, (seen, actions) = jax.lax.scan(step, first, jax.random.split(noise_key, horizon))
-    final = (last.obs, last.info["outcomes"], last.info["gripper"], last.info["goals"])
+    final = (perceive(last.obs), last.info["outcomes"], last.info["gripper"], last.info["goals"])
     obs, outcomes, gripper, goals = jax.tree.map(
         lambda xs, x: jnp.concatenate([xs, x[None]]), seen, final)
     episode = replay.Episodes(obs=obs, actions=actions, outcomes=outcomes, gripper=gripper,
@@ -86,12 +117,14 @@ def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
     return episode, last.metrics["success"]
 
 
-def rollouts(env, learner, cfg, key, modules, noisy):
+def rollouts(env, learner, cfg, key, modules, noisy, obs_offset=None):
     """`noisy`: a Python bool for all rollouts, or a (B,) bool array, one flag per rollout."""
     keys = jax.random.split(key, modules.shape[0])
     if isinstance(noisy, bool):
-        return jax.vmap(lambda k, m: rollout(env, learner, cfg, k, m, noisy))(keys, modules)
-    return jax.vmap(lambda k, m, z: rollout(env, learner, cfg, k, m, z))(keys, modules, noisy)
+        return jax.vmap(lambda k, m: rollout(env, learner, cfg, k, m, noisy, obs_offset))(
+            keys, modules)
+    return jax.vmap(lambda k, m, z: rollout(env, learner, cfg, k, m, z, obs_offset))(
+        keys, modules, noisy)
 
 
 def plan_rollouts(selector: sel.ModuleSelector, selector_state, key: jax.Array, n: int,
@@ -160,12 +193,14 @@ def eval_modules(env, n_eval: int) -> np.ndarray:
     return achievable[np.arange(n_eval) % achievable.size].astype(np.int32)
 
 
-def evaluate(env, learner, config: TrainConfig, agent: agents.Agent, key) -> dict:
+def evaluate(env, learner, config: TrainConfig, agent: agents.Agent, key,
+             obs_offset=None) -> dict:
     """Noise-free success per module (NaN where not evaluated) and its mean over achievable ones.
     These episodes are never stored. An episode for module i succeeds when module i's final-step
     constraint holds; a flat-HER policy is given all modules' goals (see `goal_layouts`)."""
     modules = jnp.asarray(eval_modules(env, config.n_eval))
-    _, success = rollouts(env, learner, agent.ddpg, key, modules, noisy=False)
+    _, success = rollouts(env, learner, agent.ddpg, key, modules, noisy=False,
+                          obs_offset=obs_offset)
     one_hot = jax.nn.one_hot(modules, env.num_modules)
     count = one_hot.sum(0)
     per_module = jnp.where(count > 0, (one_hot * success[:, None]).sum(0) / count, jnp.nan)
@@ -175,9 +210,20 @@ def evaluate(env, learner, config: TrainConfig, agent: agents.Agent, key) -> dic
 class Trainer:
     """The training program of one (task, agent, budget); every method is pure and jittable."""
 
-    def __init__(self, env, config: TrainConfig, agent: agents.Agent):
+    def __init__(self, env, config: TrainConfig, agent: agents.Agent,
+                 perturbation: SensorPerturbation | None = None):
         self.env, self.config, self.agent = env, config, agent
         self.selector = agent.selector.build()
+        self.perturbation = perturbation
+        self._offset = None if perturbation is None else jnp.asarray(perturbation.obs_offset(env))
+
+    def obs_offset(self, epochs_done: jax.Array) -> jax.Array | None:
+        """What the agent's sensors add to observations after `epochs_done` epochs (None: no
+        perturbation in this run, and then no op in the program either)."""
+        if self._offset is None:
+            return None
+        active = epochs_done >= self.perturbation.after_epochs
+        return jnp.where(active, self._offset, jnp.zeros_like(self._offset))
 
     def init(self, key: jax.Array) -> TrainState:
         env, config, agent = self.env, self.config, self.agent
@@ -195,7 +241,7 @@ class Trainer:
         modules, self_eval = plan_rollouts(selector, state.selector, module_key, config.n_envs,
                                            agent.self_eval_p, env.num_modules)
         episodes, success = rollouts(env, state.learner, agent.ddpg, collect_key, modules,
-                                     noisy=~self_eval)
+                                     noisy=~self_eval, obs_offset=self.obs_offset(state.epoch))
         # Self-evaluation episodes are stored and trained on too; only they feed competence.
         selector_state = selector.update(state.selector, modules, success, self_eval)
         buffer = replay.add(state.buffer, episodes)
@@ -211,7 +257,8 @@ class Trainer:
         state, metrics = jax.lax.scan(self.cycle, state, None, self.config.cycles_per_epoch)
         key, eval_key = jax.random.split(state.key)
         records = jax.tree.map(jnp.mean, metrics)
-        records.update(evaluate(self.env, state.learner, self.config, self.agent, eval_key))
+        records.update(evaluate(self.env, state.learner, self.config, self.agent, eval_key,
+                                self.obs_offset(state.epoch)))
         records["selector_probs"] = self.selector.probs(state.selector)
         records.update(self.selector.diagnostics(state.selector))  # competence, lp: (N,)
         epoch = state.epoch + 1
@@ -233,6 +280,8 @@ class Trainer:
         return self.run(self.init(key), self.config.n_epochs)
 
 
-def make_train(env, config: TrainConfig, agent: agents.Agent = agents.MUVFA_RANDOM) -> Trainer:
-    """The whole run of `agent` on `env` under `config`; `make_train(...)(key)` trains."""
-    return Trainer(env, config, agent)
+def make_train(env, config: TrainConfig, agent: agents.Agent = agents.MUVFA_RANDOM,
+               perturbation: SensorPerturbation | None = None) -> Trainer:
+    """The whole run of `agent` on `env` under `config` (with an optional sensory
+    `perturbation`); `make_train(...)(key)` trains."""
+    return Trainer(env, config, agent, perturbation)

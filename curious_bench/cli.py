@@ -56,7 +56,7 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
     budget = {k: v for k, v in budget.items() if v is not None}
     train = dataclasses.replace(base.train, **budget) if budget else base.train
     name = proto.custom_name(base, train) if budget else base.name
-    return [proto.CellSpec(t, a, seeds, train, name, base.version)
+    return [proto.CellSpec(t, a, seeds, train, name, base.version, base.perturbation)
             for t in (tasks or base.tasks) for a in (agents or base.agents)]
 
 

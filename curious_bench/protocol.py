@@ -21,7 +21,7 @@ from typing import Any
 
 from curious_bench import tasks
 from curious_bench.baselines import agents as agent_registry
-from curious_bench.baselines.train import TrainConfig
+from curious_bench.baselines.train import SensorPerturbation, TrainConfig
 
 STANDIN_TASK = "PointPush-Standin-v1"
 
@@ -89,10 +89,12 @@ class Protocol:
     seeds: tuple[int, ...]
     train: TrainConfig
     chunk_epochs: int = 1  # epochs per jitted call: checkpoints in between (not in any id)
+    perturbation: SensorPerturbation | None = None  # a sensory fault during the run (finding 5)
 
     def cells(self) -> list["CellSpec"]:
         """One cell per (task, agent); the cell's seeds run vmapped in one program."""
-        return [CellSpec(t, a, self.seeds, self.train, self.name, self.version)
+        return [CellSpec(t, a, self.seeds, self.train, self.name, self.version,
+                         self.perturbation)
                 for t in self.tasks for a in self.agents]
 
 
@@ -106,6 +108,7 @@ class CellSpec:
     train: TrainConfig
     protocol: str
     protocol_version: int = 1
+    perturbation: SensorPerturbation | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
@@ -124,6 +127,14 @@ def _protocols() -> dict[str, Protocol]:
         "paper": Protocol("paper", 3, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,
                           tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
+        # Finding 5 (the original perturbed one module's outcome observations at epoch 250):
+        # after 250 epochs the agent perceives cube 0 (Push, Pick&Place and Stack's cube) 10 cm
+        # off in x and y; its Fig. 2 records then show whether selection re-focuses on it.
+        "paper-perturbation": Protocol(
+            "paper-perturbation", 1, "the paper protocol on 4M with a sensory fault on cube 0 "
+            "after 250 of 316 epochs (finding 5; GPU/cluster)", (tasks.fetch_id("4M"),),
+            every_agent, tuple(range(10)), BUDGETS["paper"], chunk_epochs=10,
+            perturbation=SensorPerturbation("push0", 250, (0.1, 0.1, 0.0))),
     }
 
 
@@ -153,6 +164,11 @@ def validate_cell(cell: CellSpec) -> None:
         raise UserError(f"n_eval ({cell.train.n_eval}) is smaller than the number of achievable "
                          f"modules of {cell.task_id} ({achievable}): every module needs an "
                          "evaluation rollout per epoch")
+    if cell.perturbation is not None:
+        names = tasks.task_config(cell.task_id).module_names
+        if cell.perturbation.module not in names:
+            raise UserError(f"the perturbation names module {cell.perturbation.module!r}, "
+                            f"which {cell.task_id} does not have ({', '.join(names)})")
     transitions = cell.train.buffer_episodes * tasks.task_config(cell.task_id).episode_length
     if cell.train.batch_size > transitions:
         raise UserError(f"batch_size ({cell.train.batch_size}) is larger than the replay buffer "
@@ -182,6 +198,8 @@ def resolved_config(cell: CellSpec, seed: int | None = None) -> dict:
         "train": _jsonable(cell.train),
         "protocol": {"name": cell.protocol, "version": cell.protocol_version},
     }
+    if cell.perturbation is not None:  # only when set: unperturbed trials keep their ids
+        out["perturbation"] = _jsonable(cell.perturbation)
     if seed is not None:
         out["seed"] = int(seed)
     return out

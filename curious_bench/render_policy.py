@@ -13,7 +13,7 @@ import pathlib
 import jax
 
 from curious_bench.baselines import agents, checkpoint, ddpg, train
-from curious_bench.baselines.train import TrainConfig
+from curious_bench.baselines.train import SensorPerturbation, TrainConfig
 from curious_bench.protocol import CellSpec, cell_id
 from curious_bench.runner import seed_keys
 from curious_bench.store import Store
@@ -33,8 +33,11 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
     config = json.loads(meta["config_json"])
     budget = {k: v for k, v in config["train"].items() if k != "_type"}
     seeds = tuple(sorted(m["seed"] for m in siblings))
+    fault = config.get("perturbation")
+    perturbation = None if fault is None else SensorPerturbation(
+        fault["module"], fault["after_epochs"], tuple(fault["offset"]))
     cell = CellSpec(meta["task"], meta["agent"], seeds, TrainConfig(**budget), meta["protocol"],
-                    meta["protocol_version"])
+                    meta["protocol_version"], perturbation)
     if cell_id(cell) != meta["cell_id"]:
         raise UserError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
                          "registry changed since it ran)")
@@ -49,7 +52,7 @@ def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_see
     if not 0 <= module < env.num_modules:
         raise UserError(f"module must be in [0, {env.num_modules}), got {module}")
     agent = agents.get(cell.agent_name)
-    trainer = train.make_train(env, cell.train, agent)
+    trainer = train.make_train(env, cell.train, agent, cell.perturbation)
     directory = pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     like = jax.jit(jax.vmap(trainer.init))(seed_keys(cell.seeds))
     state, _ = checkpoint.restore(directory, like)

@@ -219,7 +219,7 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     if chunk_epochs < 1:
         raise UserError(f"chunk_epochs must be >= 1, got {chunk_epochs}")
     env = tasks.make(cell.task_id)
-    trainer = train.make_train(env, cell.train, agents.get(cell.agent_name))
+    trainer = train.make_train(env, cell.train, agents.get(cell.agent_name), cell.perturbation)
     cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     start = time.perf_counter()
     init = jax.jit(jax.vmap(trainer.init)).lower(seed_keys(cell.seeds)).compile()

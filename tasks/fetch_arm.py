@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import mujoco
 from brax import math as brax_math
 from brax.envs.base import PipelineEnv, State
@@ -126,6 +127,26 @@ class ModularFetchArm(PipelineEnv):
         return mod.compute_reward(self.modules, module, achieved, goal, gripper)
 
     # ---- internals -----------------------------------------------------------------------------
+
+    def sensor_offset(self, module: int, offset) -> np.ndarray:
+        """(obs_size,) vector that, added to an observation, shifts the perceived position of
+        `module`'s outcome entity by `offset` (3,): its own position dims and every relative
+        position that involves it (a sensory perturbation: the true state is unchanged)."""
+        offset = np.asarray(offset, np.float32)
+        vec = np.zeros(self.observation_size, np.float32)
+        row = int(np.asarray(self.modules.source)[module])
+        n_cubes = self.config.n_cubes
+        if row == 0:  # the grip site: its position, and every cube's position relative to it
+            vec[0:3] += offset
+            for i in range(n_cubes):
+                vec[10 + 15 * i + 3:10 + 15 * i + 6] -= offset
+        elif row <= n_cubes:  # a cube: its position and its position relative to the grip
+            base = 10 + 15 * (row - 1)
+            vec[base:base + 6] += np.tile(offset, 2)
+        else:  # a distractor: its position only
+            base = 10 + 15 * n_cubes + 3 * (row - 1 - n_cubes)
+            vec[base:base + 3] += offset
+        return vec
 
     def _reward(self, info):
         m = info["module"]

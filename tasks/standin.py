@@ -50,6 +50,10 @@ class StandinConfig:
     def observation_size(self) -> int:
         return 15  # gripper pos, gripper velocity, cube pos, cube - gripper, distractor pos
 
+    @property
+    def module_names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.modules)
+
 
 @struct.dataclass
 class StandinState:
@@ -121,6 +125,23 @@ class PointPushStandin:
     def compute_reward(self, module, achieved, goal, gripper):
         """Batched sparse reward and success (see `modules.compute_reward`)."""
         return mod.compute_reward(self.modules, module, achieved, goal, gripper)
+
+    def sensor_offset(self, module: int, offset) -> np.ndarray:
+        """(obs_size,) vector that shifts the perceived position of `module`'s outcome entity
+        by `offset` (see `ModularFetchArm.sensor_offset`); obs = [gripper, velocity, cube,
+        cube - gripper, distractors]."""
+        offset = np.asarray(offset, np.float32)
+        vec = np.zeros(self.observation_size, np.float32)
+        row = int(np.asarray(self.modules.source)[module])
+        if row == 0:
+            vec[0:3] += offset
+            vec[9:12] -= offset
+        elif row == 1:
+            vec[6:9] += offset
+            vec[9:12] += offset
+        else:
+            vec[12 + 3 * (row - 2):15 + 3 * (row - 2)] += offset
+        return vec
 
     # ---- internals -----------------------------------------------------------------------------
 

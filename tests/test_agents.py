@@ -5,6 +5,7 @@ jit(vmap) with its developmental records."""
 
 import collections
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -256,6 +257,23 @@ def test_registered_agent_runs_end_to_end(env, name):
 
 # ---- developmental behaviour on Reach / Push / Distract -------------------------------------
 
+def _developmental(perturbation=None):
+    env = standin.PointPushStandin(standin.StandinConfig(episode_length=25))
+    config = tr.TrainConfig(n_envs=16, n_epochs=20, cycles_per_epoch=5, n_updates=20,
+                            batch_size=64, buffer_episodes=400, n_eval=8)
+    agent = dataclasses.replace(agents.get("curious"), selector=sel.LearningProgress(window=10))
+    _, records = jax.jit(jax.vmap(tr.make_train(env, config, agent, perturbation)))(
+        jax.random.split(jax.random.key(0), 2))
+    return jax.device_get(records)
+
+
+@functools.cache
+def developmental_run():
+    """A short CURIOUS run on the stand-in (2 fixed seeds, 20 epochs, l = 10), shared by the
+    developmental and the perturbation tests."""
+    return _developmental()
+
+
 def test_curious_ignores_the_distractor_and_reach_lp_rises():
     """A short CURIOUS run (2 fixed seeds; the window scaled to the budget, l = 10): the
     distractor's LP is 0 throughout and its probability eps/N whenever any LP is positive;
@@ -264,12 +282,7 @@ def test_curious_ignores_the_distractor_and_reach_lp_rises():
     other module's (the selector follows the LP of the module being learned); by the end it is
     learned and its competence has caught up. The budget leaves the lagging competence
     (l = 10 self-evaluations) a few epochs after learning."""
-    env = standin.PointPushStandin(standin.StandinConfig(episode_length=25))
-    config = tr.TrainConfig(n_envs=16, n_epochs=20, cycles_per_epoch=5, n_updates=20,
-                            batch_size=64, buffer_episodes=400, n_eval=8)
-    agent = dataclasses.replace(agents.get("curious"), selector=sel.LearningProgress(window=10))
-    _, records = jax.jit(jax.vmap(tr.make_train(env, config, agent)))(
-        jax.random.split(jax.random.key(0), 2))
+    records = developmental_run()
     lp, probs = np.asarray(records["lp"]), np.asarray(records["selector_probs"])
     reach, push, distract = 0, 1, 2
     assert np.all(lp[..., distract] == 0.0)
@@ -296,3 +309,34 @@ def test_flat_layout_refuses_interest_replay():
     with pytest.raises(ValueError, match="interest_replay needs the modular goal layout"):
         dataclasses.replace(agents.get("her-flat"), name="flat-interest", interest_replay=True)
     dataclasses.replace(agents.get("curious"), name="modular-interest")  # modular: fine
+
+
+def test_sensor_perturbation_takes_effect_at_its_epoch_and_lp_reacts():
+    """Finding 5 on the stand-in: after 14 epochs (Reach learned: eval success 1.0 in both
+    seeds) the agent perceives its own position 14 cm off. Everything before is bitwise the
+    unperturbed run; from the 15th epoch Reach fails its evaluations, within 4 epochs its
+    competence falls at least 0.4 below the unperturbed run's, and its LP (|change| of
+    competence, so a fall counts) is positive in each of those 4 epochs."""
+    after = 14
+    clean = developmental_run()
+    hit = _developmental(tr.SensorPerturbation("reach", after, (0.1, 0.1, 0.0)))
+    reach = 0
+    for key in ("eval_success", "lp", "competence", "selector_probs", "critic_loss"):
+        np.testing.assert_array_equal(hit[key][:, :after], clean[key][:, :after], err_msg=key)
+    assert np.all(clean["eval_success"][:, after - 1, reach] == 1.0)  # learned before the fault
+    assert np.all(hit["eval_success"][:, after, reach] == 0.0)  # fails from that very epoch
+    assert np.all(clean["eval_success"][:, after, reach] == 1.0)
+    window = slice(after, after + 4)
+    fall = (clean["competence"][:, window, reach] - hit["competence"][:, window, reach]).max(1)
+    assert np.all(fall >= 0.4), fall
+    assert np.all(hit["lp"][:, window, reach] > 0), hit["lp"][:, window, reach]
+
+
+def test_sensor_perturbation_names_a_module_of_the_task(env):
+    with pytest.raises(ValueError, match="perturbation names module 'push7'"):
+        tr.make_train(env, E2E, agents.get("curious"), tr.SensorPerturbation("push7", 3))
+    with pytest.raises(ValueError, match="after_epochs must be >= 0"):
+        tr.SensorPerturbation("reach", -1)
+    # The offset moves exactly the perceived position of the entity (and relative positions).
+    offset = env.sensor_offset(1, (0.1, 0.0, 0.0))  # push0's cube: pos and cube - gripper
+    np.testing.assert_allclose(np.flatnonzero(offset), [6, 9])

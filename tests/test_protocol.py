@@ -119,3 +119,16 @@ def test_fetch_protocols_and_studies_use_the_latest_task_version():
     fetch_tasks += [p.task_id for name in ("reduced", "full")
                     for p in scaling.get_study(name).points]
     assert fetch_tasks and all(t.endswith(suffix) for t in fetch_tasks)
+
+
+def test_perturbation_protocol_validates_and_only_it_carries_a_perturbation_in_its_ids():
+    p = proto.get_protocol("paper-perturbation")
+    assert p.perturbation.after_epochs == 250 < p.train.n_epochs
+    cell = p.cells()[0]
+    assert proto.resolved_config(cell)["perturbation"]["module"] == "push0"
+    plain = dataclasses.replace(cell, perturbation=None)
+    assert "perturbation" not in proto.resolved_config(plain)
+    assert proto.trial_id(plain, 0) != proto.trial_id(cell, 0)
+    with pytest.raises(ValueError, match="does not have"):
+        dataclasses.replace(cell, perturbation=dataclasses.replace(p.perturbation,
+                                                                   module="push5"))
