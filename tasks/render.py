@@ -15,7 +15,8 @@ imports it), and its default is GLFW, which needs a display. When `MUJOCO_GL` is
 switches the Renderer to EGL, which works headless: with a GPU through its driver, without one
 through Mesa's software rasteriser (llvmpipe). Set `MUJOCO_GL` before Python starts to choose
 another backend (`glfw` with a display; `osmesa` needs the libosmesa6 package). Debian/Ubuntu
-packages for headless EGL: libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri; MP4 also needs ffmpeg
+packages for headless EGL: libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri; MP4s use the ffmpeg
+binary of the imageio-ffmpeg wheel (or an ffmpeg on PATH)
 (GIFs are written with Pillow and need nothing else).
 """
 
@@ -25,7 +26,6 @@ import functools
 import os
 import pathlib
 import platform
-import shutil
 import weakref
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
@@ -228,12 +228,19 @@ def render_frames(env, states_or_qpos: Any, *, distractors=None, goals=None, mod
 
 
 def ffmpeg_available() -> bool:
-    return shutil.which("ffmpeg") is not None
+    """Whether imageio-ffmpeg finds an ffmpeg program: $IMAGEIO_FFMPEG_EXE, the static binary
+    its wheel ships (a dependency, so a pip install alone can write MP4s), or one on PATH."""
+    try:
+        import imageio_ffmpeg
+
+        return bool(imageio_ffmpeg.get_ffmpeg_exe())
+    except (ImportError, RuntimeError):
+        return False
 
 
 def save_video(frames: Sequence[np.ndarray], path, fps: float = 25) -> pathlib.Path:
     """Write frames to `path`: GIF with Pillow (no ffmpeg needed), anything else (MP4) with
-    mediapy, which needs the `ffmpeg` program (apt-get install ffmpeg)."""
+    imageio-ffmpeg (H.264, yuv420p; its bundled ffmpeg binary unless $IMAGEIO_FFMPEG_EXE)."""
     path = pathlib.Path(path)
     frames = [np.asarray(f, np.uint8) for f in frames]
     if not frames:
@@ -247,11 +254,19 @@ def save_video(frames: Sequence[np.ndarray], path, fps: float = 25) -> pathlib.P
                        duration=max(int(round(1000 / fps)), 10))
     else:
         if not ffmpeg_available():
-            raise RuntimeError(f"writing {path.suffix} needs the ffmpeg program (apt-get install "
-                               "ffmpeg); save a .gif instead, which needs only Pillow")
-        import mediapy
+            raise RuntimeError(f"writing {path.suffix} needs an ffmpeg program (pip install "
+                               "imageio-ffmpeg, or apt-get install ffmpeg); save a .gif "
+                               "instead, which needs only Pillow")
+        import imageio_ffmpeg
 
-        mediapy.write_video(path, frames, fps=fps)
+        height, width = frames[0].shape[:2]
+        # macro_block_size 1: keep odd sizes as they are instead of rescaling with a warning.
+        writer = imageio_ffmpeg.write_frames(str(path), (width, height), fps=fps,
+                                             macro_block_size=1)
+        writer.send(None)  # start the ffmpeg process
+        for frame in frames:
+            writer.send(np.ascontiguousarray(frame))
+        writer.close()
     return path
 
 

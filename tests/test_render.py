@@ -53,14 +53,19 @@ def test_render_frames_from_qpos(paper_env):
 
 
 def test_save_mp4(tmp_path):
-    import mediapy
+    import imageio_ffmpeg
 
     frames = [np.full((H, W, 3), 40 * i, np.uint8) for i in range(5)]
     path = render.save_video(frames, tmp_path / "clip.mp4", fps=25)
-    assert len(mediapy.read_video(path)) == 5
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    decoded = [np.frombuffer(f, np.uint8).reshape(H, W, 3) for f in reader]
+    assert tuple(meta["size"]) == (W, H) and len(decoded) == 5
+    # Lossy, but each frame keeps its grey level (0, 40, ..., 160) to within a few units.
+    assert np.allclose([f.mean() for f in decoded], [40 * i for i in range(5)], atol=4)
 
 
 def test_mp4_without_ffmpeg_says_what_to_install(tmp_path, monkeypatch):
     monkeypatch.setattr(render, "ffmpeg_available", lambda: False)
-    with pytest.raises(RuntimeError, match="apt-get install ffmpeg"):
+    with pytest.raises(RuntimeError, match="pip install imageio-ffmpeg"):
         render.save_video([np.zeros((H, W, 3), np.uint8)], tmp_path / "clip.mp4")
