@@ -39,6 +39,14 @@ def _check_dir_writable(path: pathlib.Path, what: str) -> None:
     leaderboard.check_writable(path, what)
 
 
+def check_at_least(minimum: float, **flags) -> None:
+    """A one-line error naming the first flag (given, i.e. not None) below `minimum`, before
+    anything is created."""
+    for name, value in flags.items():
+        if value is not None and value < minimum:
+            raise CliError(f"--{name.replace('_', '-')} must be >= {minimum:g}, got {value:g}")
+
+
 def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str, ...] | None,
                  seeds: tuple[int, ...] | None, n_seeds: int | None, budget: dict):
     """The protocol's cells, narrowed to the given tasks/agents/seeds, budget fields overridden
@@ -54,7 +62,10 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
     if not seeds:
         raise CliError("zero seeds: a run needs at least one seed")
     budget = {k: v for k, v in budget.items() if v is not None}
-    train = dataclasses.replace(base.train, **budget) if budget else base.train
+    try:
+        train = dataclasses.replace(base.train, **budget) if budget else base.train
+    except ValueError as e:  # TrainConfig's own rules (e.g. the buffer must hold one cycle)
+        raise CliError(f"bad budget override: {e}") from None
     name = proto.custom_name(base, train) if budget else base.name
     return [proto.CellSpec(t, a, seeds, train, name, base.version, base.perturbation)
             for t in (tasks or base.tasks) for a in (agents or base.agents)]
@@ -100,6 +111,7 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
     budget = dict(n_epochs=n_epochs, cycles_per_epoch=cycles_per_epoch, n_updates=n_updates,
                   n_envs=n_envs, batch_size=batch_size, buffer_episodes=buffer_episodes,
                   n_eval=n_eval)
+    check_at_least(1, chunk_epochs=chunk_epochs, **budget)
     cells = select_cells(protocol, task, agent, seeds, n_seeds, budget)
     if chunk_epochs is None:
         from curious_bench import protocol as proto
@@ -158,6 +170,7 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
     from curious_bench import scaling as scaling_study
 
     spec = scaling_study.get_study(study)  # unknown study: one-line ValueError
+    check_at_least(0, max_retries=max_retries, num_cpus=num_cpus, num_gpus=num_gpus)
     out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.name)
     _check_dir_writable(out_dir, "output directory")
     _check_dir_writable(pathlib.Path(work_dir), "work directory")

@@ -136,6 +136,26 @@ def test_bad_run_inputs(capsys, tmp_path):
     assert not (tmp_path / "r.sqlite").exists()  # nothing was created for bad inputs
 
 
+@pytest.mark.parametrize("flag", ["--n-epochs", "--cycles-per-epoch", "--n-updates", "--n-envs",
+                                  "--batch-size", "--buffer-episodes", "--n-eval",
+                                  "--chunk-epochs"])
+@pytest.mark.parametrize("value", ["0", "-3"])
+def test_every_budget_override_below_one_is_one_line_and_creates_nothing(capsys, tmp_path, flag,
+                                                                         value):
+    store = ["--store", str(tmp_path / "r.sqlite"), "--work-dir", str(tmp_path / "w")]
+    _one_line_error(capsys, ["run", "--protocol", "smoke", flag, value, *store],
+                    f"{flag} must be >= 1, got {value}")
+    assert not (tmp_path / "r.sqlite").exists() and not (tmp_path / "w").exists()
+
+
+@pytest.mark.parametrize("flag", ["--max-retries", "--num-cpus", "--num-gpus"])
+def test_scaling_flags_below_zero_are_one_line(capsys, tmp_path, flag):
+    args = ["scaling", "--study", "smoke", "--out", str(tmp_path / "o"), "--work-dir",
+            str(tmp_path / "w"), flag, "-1"]
+    _one_line_error(capsys, args, f"{flag} must be >= 0, got -1")
+    assert not (tmp_path / "o" / "records.sqlite").exists()
+
+
 def test_foreign_store_is_refused_and_untouched(capsys, tmp_path):
     foreign = tmp_path / "mine.sqlite"
     foreign.write_text("not a database\n")
