@@ -35,12 +35,13 @@ STANDIN_TASK = "PointPush-Standin-v1"
 BUDGETS: dict[str, TrainConfig] = {
     "smoke": TrainConfig(n_envs=2, n_epochs=2, cycles_per_epoch=2, n_updates=2, batch_size=16,
                          buffer_episodes=8, n_eval=4),
-    # quick v3: 100 rollouts (10 self-evaluations) and 500 updates at batch 256 per epoch, 20
-    # epochs: 100 000 env steps and 2.56 M sample-updates per seed; every episode is kept.
-    "quick": TrainConfig(n_envs=20, n_epochs=20, cycles_per_epoch=5, n_updates=100,
-                         batch_size=256, buffer_episodes=2_000, n_eval=20),
-    # The reduced scaling study v3: quick's epochs, 16 of them (80 000 env steps per seed).
-    "scaling-reduced": TrainConfig(n_envs=20, n_epochs=16, cycles_per_epoch=5, n_updates=100,
+    # quick v3: 160 rollouts (16 self-evaluations: one per module of a 16-module task) and
+    # 600 updates at batch 256 per epoch, 10 epochs: 80 000 env steps and 1.54 M sample-updates
+    # per seed, every episode kept. Measured cost on 2 cores: about 25 s per epoch for 5 seeds.
+    "quick": TrainConfig(n_envs=32, n_epochs=10, cycles_per_epoch=5, n_updates=120,
+                         batch_size=256, buffer_episodes=1_600, n_eval=20),
+    # The reduced scaling study v3: quick's budget.
+    "scaling-reduced": TrainConfig(n_envs=32, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                                    batch_size=256, buffer_episodes=1_600, n_eval=20),
     # SPEC §2/§3: 19 workers x 2 rollouts x 25 cycles = 950 episodes and 25 x 100 = 2 500
     # updates per epoch, 316 epochs, 95 evaluation rollouts. The original averaged 19 workers'

@@ -131,10 +131,10 @@ def test_bad_run_inputs(capsys, tmp_path):
     _one_line_error(capsys, ["run", "--task", "Nope-v1", *store], "unknown task 'Nope-v1'")
     _one_line_error(capsys, ["run", "--agent", "nope", *store], "unknown agent 'nope'")
     _one_line_error(capsys, ["run", "--n-seeds", "0", *store], "zero seeds")
-    _one_line_error(capsys, ["run", "--batch-size", "1001", "--buffer-episodes", "20", *store],
-                    "batch_size (1001) is larger than the replay buffer")
-    _one_line_error(capsys, ["run", "--buffer-episodes", "4", *store],  # quick: 20 per cycle
-                    "buffer_episodes (4) must hold at least one cycle's n_envs (20)")
+    _one_line_error(capsys, ["run", "--batch-size", "2001", "--buffer-episodes", "40", *store],
+                    "batch_size (2001) is larger than the replay buffer")
+    _one_line_error(capsys, ["run", "--buffer-episodes", "4", *store],  # quick: 32 per cycle
+                    "buffer_episodes (4) must hold at least one cycle's n_envs (32)")
     assert not (tmp_path / "r.sqlite").exists()  # nothing was created for bad inputs
 
 

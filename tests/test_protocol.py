@@ -49,8 +49,8 @@ def test_quick_protocol_can_reach_alpha_and_lets_lp_see_the_module_being_learned
         # Reach gets at least ~10 self-evaluations in the run even among 16 modules.
         assert tier["self_evals_per_module"] >= 10, (task, tier)
     tier = proto.tier_summary(p.train, 16)
-    assert tier["env_steps"] == 100_000 and tier["sample_updates"] == 2_560_000
-    assert tier["self_evals_per_module_per_epoch"] == pytest.approx(0.625)
+    assert tier["env_steps"] == 80_000 and tier["sample_updates"] == 1_536_000
+    assert tier["self_evals_per_module_per_epoch"] == pytest.approx(1.0)
 
 
 def test_trial_ids_hash_the_resolved_config():
