@@ -10,6 +10,7 @@ import pytest
 
 from curious_bench import tasks
 from curious_bench.tasks import modules as mod
+from curious_bench.tasks import scripted
 from curious_bench.tasks.wrappers import EpisodeResetWrapper
 
 # ---- registry and configs ------------------------------------------------------------------------
@@ -196,9 +197,11 @@ def test_each_episode_of_a_slot_gets_new_goals_and_modules(random_rollout):
     _, goals, module, _, truncation, _ = random_rollout
     ends = np.where(truncation[:, 0] > 0)[0]
     assert len(ends) == 3  # steps 50, 100, 150 end episodes
-    # The step after each episode end starts a new episode: goals must change in every slot.
+    # Index t (the ending step) already holds the new episode, t - 1 the old one's last step.
+    # Compare the fixed goals (reach, push0, pickplace0; Stack's goal tracks its cube anyway).
     for t in ends:
-        assert np.all(np.any(goals[t + 1] != goals[t], axis=(1, 2)))
+        assert np.all(np.any(goals[t, :, :3] != goals[t - 1, :, :3], axis=(1, 2)))
+        assert np.all(goals[t + 1, :, :3] == goals[t, :, :3])  # and stay within an episode
     starts = np.concatenate([[0], ends + 1])
     assert len(np.unique(module[starts], axis=0)) > 1  # modules drawn anew, too
 
@@ -221,3 +224,36 @@ def test_cubes_start_apart_and_in_range(paper_env):
     assert np.all(np.abs(cube0[:, :2]) <= 0.15) and np.all(np.abs(cube1[:, :2]) <= 0.15)
     assert np.all(np.linalg.norm(cube0[:, :2], axis=1) >= 0.1)
     assert np.all(np.linalg.norm(cube1[:, :2] - cube0[:, :2], axis=1) >= 0.1 - 1e-6)
+
+
+def test_episode_end_keeps_the_finished_steps_reward_and_success(paper_env):
+    """At the time-limit step the wrapper returns the new episode's observation, but the
+    reward and success of the step that finished, exactly what the unwrapped env returned."""
+    wrapped = EpisodeResetWrapper(paper_env)
+    horizon = paper_env.config.episode_length
+
+    def run(rng):
+        # The same reset for both (the wrapper's only adds final_obs); the scripted controller
+        # solves most episodes, so the finished step's success differs from the fresh one's.
+        a, b = paper_env.reset(rng), wrapped.reset(rng)
+
+        def body(carry, _):
+            a, b = carry
+            a = paper_env.step(a, scripted.scripted_action(paper_env, a))
+            b = wrapped.step(b, scripted.scripted_action(paper_env, b))
+            return (a, b), (a.reward, a.metrics["success"], a.obs, b.reward,
+                            b.metrics["success"], b.obs, b.info["final_obs"])
+
+        return jax.lax.scan(body, (a, b), None, horizon)[1]
+
+    keys = jax.random.split(jax.random.PRNGKey(5), 32)
+    out = jax.device_get(jax.jit(jax.vmap(run))(keys))
+    raw_r, raw_s, raw_obs, r, s, obs, final = (np.asarray(x)[:, -1] for x in out)
+    assert raw_s.mean() > 0.5  # the finished episodes mostly succeeded
+    np.testing.assert_array_equal(r, raw_r)
+    np.testing.assert_array_equal(s, raw_s)
+    # The wrapper draws its resets from the state's rng, so the distractors' random walks (the
+    # last 3 x 2 dims) part ways with the raw env's; the gripper and cubes do not.
+    scene_dims = paper_env.observation_size - 3 * paper_env.config.n_distractors
+    np.testing.assert_array_equal(final[:, :scene_dims], raw_obs[:, :scene_dims])  # finished...
+    assert np.all(np.any(obs[:, :scene_dims] != raw_obs[:, :scene_dims], axis=-1))  # ...new
