@@ -4,7 +4,8 @@
 
 Trains `--agent` (default muvfa-random: with one module this is DDPG + HER) on a task variant
 of the Modular Fetch Arm whose only module is `--module` (push0, pickplace0, stack0on1, ...;
-the current task version's physics and goal spaces), over `--seeds` vmapped seeds, one jitted
+the current task version's physics and goal spaces; `--table-goal-p 0.5` puts half of
+Pick&Place's goals on the table, as FetchPickAndPlace does), over `--seeds` vmapped seeds, one jitted
 epoch at a time. The default budget is the original code's 19 workers: 38 episodes and 40
 updates at batch 4 864 (19 x 256) per cycle, 50 cycles per epoch (95 000 env steps and 2 000
 updates per epoch), with a replay buffer of 40 000 episodes, every episode of a 2 M-step run
@@ -44,7 +45,7 @@ MODULES.update({m.name: (m, 2) for m in (mod.Module(mod.Kind.STACK, 0, 1),
                                          mod.Module(mod.Kind.STACK, 1, 0))})
 # Arguments that define the run: a resumed run must use the same ones.
 IDENTITY = ("module", "agent", "seeds", "n_envs", "cycles", "updates", "batch_size", "n_eval",
-            "buffer_episodes")
+            "buffer_episodes", "table_goal_p")
 
 
 def parse(argv=None) -> argparse.Namespace:
@@ -60,6 +61,8 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--n-eval", type=int, default=40, help="evaluation goals per epoch")
     p.add_argument("--buffer-episodes", type=int, default=40_000,
                    help="replay capacity in episodes (default: every episode of 2 M env steps)")
+    p.add_argument("--table-goal-p", type=float, default=0.0,
+                   help="share of Pick&Place goals on the table (FetchPickAndPlace: 0.5)")
     p.add_argument("--out", type=pathlib.Path, required=True)
     p.add_argument("--work-dir", type=pathlib.Path, default=None,
                    help="checkpoints (default: results/learnability/<out stem>)")
@@ -68,18 +71,25 @@ def parse(argv=None) -> argparse.Namespace:
                  "buffer_episodes"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if not 0.0 <= args.table_goal_p <= 1.0:
+        p.error(f"--table-goal-p must be in [0, 1], got {args.table_goal_p}")
     if args.work_dir is None:
         args.work_dir = pathlib.Path("results/learnability") / args.out.stem
     return args
 
 
-def task_for(module_name: str) -> tasks.TaskConfig:
+def task_for(module_name: str, table_goal_p: float = 0.0) -> tasks.TaskConfig:
     module, n_cubes = MODULES[module_name]
-    return tasks.TaskConfig(n_cubes=n_cubes, modules=(module,))
+    return tasks.TaskConfig(n_cubes=n_cubes, modules=(module,), table_goal_p=table_goal_p)
 
 
 def identity(args) -> dict:
-    return {name: getattr(args, name) for name in IDENTITY}
+    """The arguments a resumed run must share (an option at its default is left out, so runs
+    recorded before the option existed still resume)."""
+    out = {name: getattr(args, name) for name in IDENTITY}
+    if out["table_goal_p"] == 0.0:
+        del out["table_goal_p"]
+    return out
 
 
 def fresh_record(args, task, config) -> dict:
@@ -93,7 +103,7 @@ def fresh_record(args, task, config) -> dict:
 def main(argv=None) -> None:
     args = parse(argv)
     cli.enable_compile_cache()
-    task = task_for(args.module)
+    task = task_for(args.module, args.table_goal_p)
     config = tr.TrainConfig(n_envs=args.n_envs, n_epochs=args.epochs,
                             cycles_per_epoch=args.cycles, n_updates=args.updates,
                             batch_size=args.batch_size, buffer_episodes=args.buffer_episodes,

@@ -19,7 +19,7 @@ import hashlib
 import json
 from typing import Any
 
-from curious_bench import tasks
+from curious_bench import identity, tasks
 from curious_bench.baselines import agents as agent_registry
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
 
@@ -176,10 +176,14 @@ def validate_cell(cell: CellSpec) -> None:
                          f"({cell.train.buffer_episodes} episodes = {transitions} transitions)")
 
 
+IDENTITY_VERSION = identity.IDENTITY_VERSION
+
+
 def _jsonable(x: Any) -> Any:
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return {"_type": type(x).__name__,
-                **{f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}}
+                **{f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)
+                   if identity.in_identity(x, f)}}
     if isinstance(x, enum.Enum):
         return x.name
     if isinstance(x, dict):

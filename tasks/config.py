@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from curious_bench.identity import added_field
+
 from . import modules as mod
 from . import scene
 
@@ -19,6 +21,10 @@ class TaskConfig:
     episode_length: int = 50
     distractor_sigma: float = 0.005  # random-walk step per axis per control step, metres
     physics: scene.PhysicsSettings = scene.PhysicsSettings()
+    # Share of Pick&Place goals put on the table (`modules.put_on_table`); 0 in every
+    # registered task (all goals in the air, as the original); the learnability benchmark's
+    # FetchPickAndPlace-style variant uses 0.5.
+    table_goal_p: float = added_field(0.0)
 
     def __post_init__(self):
         if not 1 <= self.n_cubes <= MAX_CUBES:
@@ -28,6 +34,8 @@ class TaskConfig:
                              f"got {self.n_distractors}")
         if self.episode_length < 1:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
+        if not 0.0 <= self.table_goal_p <= 1.0:
+            raise ValueError(f"table_goal_p must be in [0, 1], got {self.table_goal_p}")
         if self.distractor_sigma < 0:
             raise ValueError(f"distractor_sigma must be >= 0, got {self.distractor_sigma}")
         # Normalise kinds to the enum so that configs built from plain ints compare equal.

@@ -85,7 +85,11 @@ class ModularFetchArm(PipelineEnv):
         dis = distractors.init(dis_rng, self.config.n_distractors)
         entities = self._entities(ps, dis)
         outs = mod.outcomes(self.modules, entities)
-        goals = mod.track_goals(self.modules, mod.sample_goals(goal_rng, self.modules), entities)
+        goals = mod.sample_goals(goal_rng, self.modules)
+        if self.config.table_goal_p > 0:  # a key of its own: other tasks keep their streams
+            goals = mod.put_on_table(jax.random.fold_in(goal_rng, 1), goals, self.modules,
+                                     self.config.table_goal_p)
+        goals = mod.track_goals(self.modules, goals, entities)
         info = dict(module=jnp.asarray(module, jnp.int32), goals=goals, outcomes=outs,
                     outcomes0=outs, moved=jnp.zeros(self.num_modules, bool),
                     gripper=entities[0], distractors=dis, steps=jnp.zeros((), jnp.int32),

@@ -123,6 +123,14 @@ def sample_goals(rng: jax.Array, arrays: ModuleArrays) -> jax.Array:
     return mid + half * u
 
 
+def put_on_table(rng: jax.Array, goals: jax.Array, arrays: ModuleArrays, p: float) -> jax.Array:
+    """With probability `p`, independently per Pick&Place module, its goal's height becomes the
+    resting cube height (FetchPickAndPlace puts half its goals on the table: an all-air goal
+    space is a hard exploration problem for HER on its own)."""
+    on_table = (jax.random.uniform(rng, goals.shape[:1]) < p) & (arrays.kind == Kind.PICK_PLACE)
+    return goals.at[:, 2].set(jnp.where(on_table, scene.CUBE_REST_Z, goals[:, 2]))
+
+
 def outcomes(arrays: ModuleArrays, entities: jax.Array) -> jax.Array:
     """Each module's achieved outcome (N, 3), from the entity table (E, 3)."""
     return entities[arrays.source]

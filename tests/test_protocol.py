@@ -4,6 +4,7 @@ import dataclasses
 
 import pytest
 
+from curious_bench import identity
 from curious_bench import protocol as proto
 from curious_bench.baselines import agents
 
@@ -132,3 +133,33 @@ def test_perturbation_protocol_validates_and_only_it_carries_a_perturbation_in_i
     with pytest.raises(ValueError, match="does not have"):
         dataclasses.replace(cell, perturbation=dataclasses.replace(p.perturbation,
                                                                    module="push5"))
+
+
+# Golden ids: these literals must never change without a bump of proto.IDENTITY_VERSION, or
+# every results store would stop recognising its finished trials (and rerun them).
+GOLDEN_IDS = {("smoke", "PointPush-Standin-v1", "curious", 0): "a4db8e13cdcfd2f6",
+              ("quick", "ModularFetch-4M-v2", "curious", 0): "cbeae0d7f2dab53b"}
+
+
+@pytest.mark.parametrize("key", sorted(GOLDEN_IDS))
+def test_trial_ids_are_golden(key):
+    protocol, task, agent, seed = key
+    assert proto.IDENTITY_VERSION == 1
+    cell = next(c for c in proto.get_protocol(protocol).cells()
+                if (c.task_id, c.agent_name) == (task, agent))
+    assert proto.trial_id(cell, seed) == GOLDEN_IDS[key]
+
+
+def test_a_field_added_with_its_default_keeps_every_trial_id():
+    @dataclasses.dataclass(frozen=True)
+    class Old:
+        a: int = 1
+
+    @dataclasses.dataclass(frozen=True)
+    class Old2:  # the same class, later, with a field added the declared way
+        a: int = 1
+        b: float = identity.added_field(0.0)
+
+    strip = lambda d: {k: v for k, v in d.items() if k != "_type"}  # noqa: E731
+    assert strip(proto._jsonable(Old())) == strip(proto._jsonable(Old2()))
+    assert strip(proto._jsonable(Old2(b=0.5))) == {"a": 1, "b": 0.5}

@@ -10,6 +10,7 @@ import pytest
 
 from curious_bench import tasks
 from curious_bench.tasks import modules as mod
+from curious_bench.tasks import scene
 from curious_bench.tasks import scripted
 from curious_bench.tasks.wrappers import EpisodeResetWrapper
 
@@ -257,3 +258,21 @@ def test_episode_end_keeps_the_finished_steps_reward_and_success(paper_env):
     scene_dims = paper_env.observation_size - 3 * paper_env.config.n_distractors
     np.testing.assert_array_equal(final[:, :scene_dims], raw_obs[:, :scene_dims])  # finished...
     assert np.all(np.any(obs[:, :scene_dims] != raw_obs[:, :scene_dims], axis=-1))  # ...new
+
+
+def test_table_goals_put_pickplace_goals_on_the_table_only():
+    arrays = mod.module_arrays(mod.paper_modules(1), n_cubes=2)
+    goals = jax.vmap(lambda k: mod.sample_goals(k, arrays))(
+        jax.random.split(jax.random.PRNGKey(0), 2000))
+    keys = jax.random.split(jax.random.PRNGKey(1), 2000)
+    half = np.asarray(jax.vmap(lambda k, g: mod.put_on_table(k, g, arrays, 0.5))(keys, goals))
+    goals = np.asarray(goals)
+    pick = mod.paper_modules(1).index(mod.Module(mod.Kind.PICK_PLACE, 0))
+    others = [m for m in range(goals.shape[1]) if m != pick]
+    np.testing.assert_array_equal(half[:, others], goals[:, others])  # no other module moves
+    np.testing.assert_array_equal(half[:, pick, :2], goals[:, pick, :2])  # only the height
+    on_table = half[:, pick, 2] == np.float32(scene.CUBE_REST_Z)
+    assert 0.45 < on_table.mean() < 0.55
+    assert np.all(half[~on_table, pick, 2] == goals[~on_table, pick, 2])
+    with pytest.raises(ValueError, match="table_goal_p"):
+        tasks.TaskConfig(table_goal_p=1.5)
