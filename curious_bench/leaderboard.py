@@ -193,10 +193,12 @@ def _with_mark(text: str, mark: str) -> str:
 
 
 def _time(row: Row, module: str, threshold: float) -> str:
+    """'24k ▲', '>80k': a time's mark is shown only when it is a difference (the row's final
+    and AUC cells already say when a group cannot be tested or has no baseline)."""
     if (module, threshold) not in row.times:
         return ""
     median, censored, mark = row.times[module, threshold]
-    return _with_mark(stats.format_time(median, censored), mark)
+    return _with_mark(stats.format_time(median, censored), mark if mark in "▲▼" else "")
 
 
 def _times(row: Row, modules) -> str:
@@ -218,7 +220,7 @@ def _cells(row: Row) -> list[str]:
 class Headline(NamedTuple):
     title: str
     agents: list[str]
-    rows: list[tuple[str, list[str]]]  # (task, one cell per agent)
+    rows: list[tuple[str, list[list[str]]]]  # (task, per agent: the cell's lines)
 
 
 def _learned(rows: list[Row]) -> list[str]:
@@ -228,13 +230,13 @@ def _learned(rows: list[Row]) -> list[str]:
             if any((m, 0.5) in r.times and not r.times[m, 0.5][1] for r in rows)]
 
 
-def _headline_cell(row: Row | None, learned: list[str]) -> str:
+def _headline_cell(row: Row | None, learned: list[str]) -> list[str]:
     if row is None:
-        return "—"
+        return ["—"]
     parts = [f"final {_with_mark(f'{row.final:.2f} ± {row.final_ci:.2f}', row.final_mark)}",
              f"AUC {_with_mark(f'{row.auc:.2f} ± {row.auc_ci:.2f}', row.auc_mark)}"]
     parts += [f"{m} to 0.5 / 0.9: {_time(row, m, 0.5)} / {_time(row, m, 0.9)}" for m in learned]
-    return "; ".join(parts)
+    return parts
 
 
 def headlines(rows: list[Row]) -> list[Headline]:
@@ -259,17 +261,20 @@ def headlines(rows: list[Row]) -> list[Headline]:
     return out
 
 
-def headline_markdown(headline: Headline) -> list[str]:
+def headline_markdown(headline: Headline, baseline: str = DEFAULT_BASELINE) -> list[str]:
     lines = [f"## {headline.title}", "", "| task | " + " | ".join(headline.agents) + " |",
              "|---|" + "---|" * len(headline.agents)]
-    lines += ["| " + " | ".join([task, *cells]) + " |" for task, cells in headline.rows]
-    return lines + [""]
+    lines += ["| " + " | ".join([task, *("<br>".join(c) for c in cells)]) + " |"
+              for task, cells in headline.rows]
+    return lines + ["", f"Marks against `{baseline}`: ▲ better, ▼ worse (one-tailed "
+                        "Mann-Whitney U over seeds, alpha 0.01); times are median env steps, "
+                        "`>N` censored (see the notes above).", ""]
 
 
 def to_markdown(rows: list[Row], baseline: str) -> str:
     lines = ["# curious_bench leaderboard", "", notes(baseline), ""]
     for headline in headlines(rows):
-        lines += headline_markdown(headline)
+        lines += headline_markdown(headline, baseline)
     lines += ["## Every row (all protocol versions and budgets)", "",
               "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     lines += ["| " + " | ".join(_cells(r)) + " |" for r in rows]
@@ -319,8 +324,12 @@ def records_csv(trials: list[Trial]) -> str:
 
 
 def _html_table(header, rows) -> str:
+    """Cells are strings, or lists of strings drawn one per line."""
+    def cell(c):
+        return "<br>".join(map(html.escape, c)) if isinstance(c, list) else html.escape(c)
+
     head = "".join(f"<th>{html.escape(c)}</th>" for c in header)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>"
+    body = "".join("<tr>" + "".join(f"<td>{cell(c)}</td>" for c in cells) + "</tr>"
                    for cells in rows)
     return f"<table><tr>{head}</tr>{body}</table>"
 
@@ -334,10 +343,10 @@ def to_html(rows: list[Row], baseline: str, images: list[tuple[str, str]]) -> st
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>curious_bench leaderboard"
             f"</title><style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:"
             f"collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;font-size:90%}}"
-            f"img{{max-width:100%}}</style></head><body><h1>curious_bench leaderboard</h1>"
+            f"img{{max-width:100%}}td{{vertical-align:top}}</style></head><body>"
+            f"<h1>curious_bench leaderboard</h1><p>{html.escape(notes(baseline))}</p>"
             f"{tops}<h2>Every row (all protocol versions and budgets)</h2>"
             f"{_html_table(COLUMNS, [_cells(r) for r in rows])}"
-            f"<p>{html.escape(notes(baseline))}</p>"
             f"<h2>Figures</h2>{figs}"
             f"</body></html>\n")
 
