@@ -11,8 +11,9 @@ Studies (versioned data, like protocols; their cells are stored under protocol `
            distractor) with 1-3 modules and the smoke budget: exercises the pipeline in tests and
            CI, says nothing about the Fetch tasks
   reduced  the default, sized for a small CPU: Reach + 0, 7, 15 distractors and 1, 4, 10
-           achievable modules, 5 seeds, curious / muvfa-random / inverse-competence, the
-           `scaling-reduced` budget
+           achievable modules, 5 seeds, the `scaling-reduced` budget (quick's); curious and
+           muvfa-random only (15 cells would take about 2 hours; inverse-competence's ranking
+           among 15 distractors is on the quick protocol's 1A15D row)
   full     both series to their ends (16 and 13 modules), 10 seeds, the paper's budget
 
 `run(study, store, work_dir, executor)` runs the cells not yet finished (any executor: local or
@@ -92,8 +93,6 @@ SMOKE_POINTS = (Point(DISTRACTORS, 2, "PointPush-Standin-2A-v1"),
                 Point(ACHIEVABLE, 1, "PointPush-Standin-1A-v1"),
                 Point(ACHIEVABLE, 2, "PointPush-Standin-2A-v1"))
 COMPARED = ("curious", BASELINE)
-# inverse-competence too: its ranking under distractors is the point of that example agent.
-REDUCED_AGENTS = ("curious", BASELINE, "inverse-competence")
 
 
 def _studies() -> dict[str, Study]:
@@ -101,10 +100,10 @@ def _studies() -> dict[str, Study]:
         "smoke": Study("smoke", 1, "stand-in, 1-3 modules, smoke budget (tests/CI only)",
                        SMOKE_POINTS, COMPARED, (0, 1), BUDGETS["smoke"]),
         "reduced": Study("reduced", 3, "Reach + 0/7/15 distractors (1-16 modules) and 1/4/10 "
-                         "achievable modules, 5 seeds, a CPU's 80 minutes",
+                         "achievable modules, 5 seeds, about 80 minutes of a 2-core CPU",
                          tuple(distractor_point(d, "1A") for d in (0, 7, 15))
                          + tuple(achievable_point(n) for n in (1, 4, 10)),
-                         REDUCED_AGENTS, tuple(range(5)), BUDGETS["scaling-reduced"]),
+                         COMPARED, tuple(range(5)), BUDGETS["scaling-reduced"]),
         "full": Study("full", 2, "both series to 16 / 13 modules, 10 seeds, paper budget",
                       tuple(distractor_point(d) for d in range(13))
                       + tuple(achievable_point(n) for n in range(1, 14)),

@@ -31,7 +31,7 @@ def test_fetch_studies_reach_sixteen_and_ten_modules_and_full_goes_to_the_end():
                                                for p in study.points)
     assert {p.n_modules for p in scaling.get_study("full").points} == set(range(1, 17))
     reduced = scaling.get_study("reduced")
-    assert len(reduced.seeds) >= 5 and "inverse-competence" in reduced.agents
+    assert len(reduced.seeds) >= 5
     assert all("reach" in tasks.task_config(p.task_id).module_names for p in reduced.points)
 
 
