@@ -73,6 +73,8 @@ def parse(argv=None) -> argparse.Namespace:
             p.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     if not 0.0 <= args.table_goal_p <= 1.0:
         p.error(f"--table-goal-p must be in [0, 1], got {args.table_goal_p}")
+    if args.table_goal_p and not args.module.startswith("pickplace"):
+        p.error(f"--table-goal-p applies to Pick&Place modules, not {args.module}")
     if args.work_dir is None:
         args.work_dir = pathlib.Path("results/learnability") / args.out.stem
     return args
@@ -111,6 +113,12 @@ def main(argv=None) -> None:
     trainer = tr.make_train(tasks.make(task), config, agents.get(args.agent))
     state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), args.seeds))
     record = fresh_record(args, task, config)
+    previous = json.loads(args.out.read_text()) if args.out.exists() else None
+    if previous is not None and previous.get("identity") != identity(args):
+        # Checked before restoring: another --seeds or --buffer-episodes would otherwise fail
+        # inside the restore as a mismatching checkpoint.
+        sys.exit(f"error: {args.out} records a run with other arguments {previous['identity']}"
+                 "; use another --out and --work-dir, or the same arguments")
     if ckpt.latest_step(args.work_dir) is not None:
         state, meta = ckpt.restore(args.work_dir, state)
         if meta["record"]["identity"] != identity(args):

@@ -2,10 +2,13 @@
 
 A trial's id hashes its fully resolved config (`protocol.resolved_config`), so a config class
 that gains a field would change every existing id: stores would rerun finished trials and
-orphan their checkpoints. A field added later is declared with `added_field`; while it holds its
-default it is left out of the resolved config (earlier trials keep their ids), and once set it
-is in (a different trial). Removing or renaming a field, or changing a default, needs
-`IDENTITY_VERSION` bumped instead (the golden ids in tests/test_protocol.py pin it).
+orphan their checkpoints. A field added later is declared with `added_field(default)`, which
+also freezes its *legacy* value, the behaviour every trial before the field had: while the
+field holds that value it is left out of the resolved config (earlier trials keep their ids),
+and with any other value it is in (a different trial). The legacy value is stored apart from
+the default, so changing the default later cannot make new trials take old trials' ids.
+Removing or renaming a field needs `IDENTITY_VERSION` bumped (the golden ids in
+tests/test_protocol.py pin both).
 """
 
 from __future__ import annotations
@@ -17,11 +20,13 @@ IDENTITY_VERSION = 1
 _ADDED = "curious_bench.added_field"
 
 
-def added_field(default: Any) -> Any:
-    """A dataclass field added to a config after trials exist (see the module docstring)."""
-    return dataclasses.field(default=default, metadata={_ADDED: True})
+def added_field(default: Any, *, legacy: Any = None) -> Any:
+    """A dataclass field added to a config after trials exist (see the module docstring);
+    `legacy` (default: `default`) is the value that reproduces the behaviour before it."""
+    return dataclasses.field(default=default,
+                             metadata={_ADDED: default if legacy is None else legacy})
 
 
 def in_identity(obj: Any, f: dataclasses.Field) -> bool:
     """Whether field `f` of dataclass instance `obj` belongs in its resolved config."""
-    return not (f.metadata.get(_ADDED) and getattr(obj, f.name) == f.default)
+    return not (_ADDED in f.metadata and getattr(obj, f.name) == f.metadata[_ADDED])

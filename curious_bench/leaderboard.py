@@ -227,7 +227,8 @@ def _learned(rows: list[Row]) -> list[str]:
     """Modules whose median seed reached 0.5 success for some agent: the ones worth a column."""
     names = dict.fromkeys(m for r in rows for m in r.modules)
     return [m for m in names
-            if any((m, 0.5) in r.times and not r.times[m, 0.5][1] for r in rows)]
+            if any((m, 0.5) in r.times and np.isfinite(r.times[m, 0.5][0])
+                   and not r.times[m, 0.5][1] for r in rows)]
 
 
 def _headline_cell(row: Row | None, learned: list[str]) -> list[str]:
@@ -241,24 +242,34 @@ def _headline_cell(row: Row | None, learned: list[str]) -> list[str]:
 
 def headlines(rows: list[Row]) -> list[Headline]:
     """One matrix per protocol name, for its latest version only (older versions stay in the
-    full table). A protocol version's budget is fixed, so each task x agent has one row."""
+    full table); a version's budget is fixed, but a store holding a draft run under another
+    budget gets one matrix per budget rather than a mix."""
     latest: dict[str, int] = {}
     for r in rows:
         latest[r.protocol] = max(latest.get(r.protocol, r.version), r.version)
     out = []
     for protocol, version in latest.items():
-        mine = [r for r in rows if (r.protocol, r.version) == (protocol, version)]
-        agents = list(dict.fromkeys(r.agent for r in mine))
-        matrix = []
-        for task in dict.fromkeys(r.task for r in mine):
-            by_agent = {r.agent: r for r in mine if r.task == task}
-            learned = _learned(list(by_agent.values()))
-            first = next(iter(by_agent.values()))
-            title = task + ("" if learned else " (no module reached 0.5)")
-            matrix.append((f"{title}, {first.seeds} seeds, {first.env_steps} env steps/seed",
-                           [_headline_cell(by_agent.get(a), learned) for a in agents]))
-        out.append(Headline(f"{protocol} v{version}", agents, matrix))
+        latest_rows = [r for r in rows if (r.protocol, r.version) == (protocol, version)]
+        budgets = list(dict.fromkeys(r.budget for r in latest_rows))
+        for budget in budgets:  # one budget per version, unless a store mixes drafts
+            mine = [r for r in latest_rows if r.budget == budget]
+            title = f"{protocol} v{version}" + (f", budget {budget}" if len(budgets) > 1 else "")
+            out.append(_headline(title, mine))
     return out
+
+
+def _headline(title: str, rows: list[Row]) -> Headline:
+    """The task x agent matrix of rows that share one protocol version and budget."""
+    agents = list(dict.fromkeys(r.agent for r in rows))
+    matrix = []
+    for task in dict.fromkeys(r.task for r in rows):
+        by_agent = {r.agent: r for r in rows if r.task == task}
+        learned = _learned(list(by_agent.values()))
+        first = next(iter(by_agent.values()))
+        label = task + ("" if learned else " (no module reached 0.5)")
+        matrix.append((f"{label}, {first.seeds} seeds, {first.env_steps} env steps/seed",
+                       [_headline_cell(by_agent.get(a), learned) for a in agents]))
+    return Headline(title, agents, matrix)
 
 
 def headline_markdown(headline: Headline, baseline: str = DEFAULT_BASELINE) -> list[str]:

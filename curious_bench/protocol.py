@@ -170,6 +170,9 @@ def validate_cell(cell: CellSpec) -> None:
         if cell.perturbation.module not in names:
             raise UserError(f"the perturbation names module {cell.perturbation.module!r}, "
                             f"which {cell.task_id} does not have ({', '.join(names)})")
+        if cell.perturbation.after_epochs >= cell.train.n_epochs:
+            raise UserError(f"the perturbation starts after {cell.perturbation.after_epochs} "
+                            f"epochs, but the run has only {cell.train.n_epochs}")
     transitions = cell.train.buffer_episodes * tasks.task_config(cell.task_id).episode_length
     if cell.train.batch_size > transitions:
         raise UserError(f"batch_size ({cell.train.batch_size}) is larger than the replay buffer "

@@ -57,10 +57,14 @@ def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_see
     like = jax.jit(jax.vmap(trainer.init))(seed_keys(cell.seeds))
     state, _ = checkpoint.restore(directory, like)
     learner = jax.tree.map(lambda x: x[cell.seeds.index(seed)], state.learner)
+    # The policy acts on what its sensors report at the checkpoint's epoch (a perturbed
+    # trial's faulty sensor included); the video shows the true scene.
+    offset = trainer.obs_offset(state.epoch[cell.seeds.index(seed)])
 
     def policy(s):
         goal = learner.layout.policy_goal(s.info["goals"], s.info["module"])
-        return ddpg.policy(learner, agent.ddpg, s.obs, s.info["module"], goal)
+        obs = s.obs if offset is None else s.obs + offset
+        return ddpg.policy(learner, agent.ddpg, obs, s.info["module"], goal)
 
     from curious_bench.tasks import render
 

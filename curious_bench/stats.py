@@ -4,8 +4,8 @@
   1.96 sqrt(p (1 - p) / n), n = evaluation rollouts behind the point.
 - `seed_ci`: the 95 % Student-t CI of a mean over seeds, t(0.975, n - 1) standard errors with n
   the seeds with a finite value (with 2-3 seeds, 1.96 would be far too narrow).
-- `mann_whitney`: one-tailed Mann-Whitney U (is `x` stochastically greater than `y`?),
-  compared at alpha = 0.01 (SPEC §3); `welch`: Welch's unequal-variance t-test.
+- `mann_whitney`: one-tailed Mann-Whitney U (is `x` stochastically greater than `y`?), its
+  exact permutation p-value (ties included), compared at alpha = 0.01 (SPEC §3); `welch`: Welch's unequal-variance t-test.
 - `significance`: a mark from the Mann-Whitney test, or `NOT_TESTABLE` when so few seeds that
   even complete separation cannot reach alpha (`min_pvalue`).
 - `iqm` / `iqm_ci`: interquartile mean (25 % trimmed mean) with a percentile-bootstrap CI.
@@ -64,7 +64,10 @@ def mann_whitney(x, y) -> Test:
     x, y = _sample(x, "x"), _sample(y, "y")
     if np.ptp(np.concatenate([x, y])) == 0:  # all tied: no evidence either way
         return Test(x.size * y.size / 2.0, 1.0)
-    res = stats.mannwhitneyu(x, y, alternative="greater")
+    # The exact permutation distribution, ties included: scipy's default falls back to the
+    # normal approximation whenever values tie (censored times and saturated success rates
+    # nearly always do), which at 5 vs 5 seeds can report p < 0.01 where the exact p is 0.024.
+    res = stats.mannwhitneyu(x, y, alternative="greater", method=stats.PermutationMethod())
     return Test(float(res.statistic), float(res.pvalue))
 
 
@@ -182,17 +185,18 @@ def time_significance(steps, censored, base_steps, base_censored, alpha: float =
 
 
 def median_time(steps, censored) -> tuple[float, bool]:
-    """The (lower, for an even count) median time over seeds, and whether it is censored: then
-    the median is only known to exceed the budget (half the seeds or more never got there)."""
-    ranks = censored_ranks(steps, censored)
-    ranks = ranks[np.isfinite(ranks)]
-    if ranks.size == 0:
+    """The median time over seeds, and whether it is censored: when half the seeds or more
+    never got there the median is only known to be at least the budget, returned as the budget
+    with censored True; otherwise the lower median of the observed and censored times."""
+    steps, censored = np.asarray(steps, float), np.asarray(censored, bool)
+    finite = np.isfinite(steps)
+    if not finite.any():
         return float("nan"), False
-    budget = float(np.nanmax(np.where(censored, steps, np.nan))) if np.any(censored) else None
-    med = float(np.quantile(ranks, 0.5, method="inverted_cdf"))
-    if budget is not None and med > budget:
-        return budget, True
-    return med, False
+    steps, censored = steps[finite], censored[finite]
+    if 2 * censored.sum() >= steps.size:
+        return float(steps[censored].max()), True
+    ranks = censored_ranks(steps, censored)
+    return float(np.quantile(ranks, 0.5, method="inverted_cdf")), False
 
 
 def format_time(steps: float, censored: bool) -> str:

@@ -24,7 +24,7 @@ class TaskConfig:
     # Share of Pick&Place goals put on the table (`modules.put_on_table`); 0 in every
     # registered task (all goals in the air, as the original); the learnability benchmark's
     # FetchPickAndPlace-style variant uses 0.5.
-    table_goal_p: float = added_field(0.0)
+    table_goal_p: float = added_field(0.0, legacy=0.0)
 
     def __post_init__(self):
         if not 1 <= self.n_cubes <= MAX_CUBES:

@@ -260,13 +260,17 @@ def save_video(frames: Sequence[np.ndarray], path, fps: float = 25) -> pathlib.P
         import imageio_ffmpeg
 
         height, width = frames[0].shape[:2]
-        # macro_block_size 1: keep odd sizes as they are instead of rescaling with a warning.
+        if height % 2 or width % 2:  # H.264 in yuv420p needs even sizes
+            raise ValueError(f"MP4 frames need an even width and height, got {width}x{height}; "
+                             "render at an even size or save a .gif")
         writer = imageio_ffmpeg.write_frames(str(path), (width, height), fps=fps,
-                                             macro_block_size=1)
+                                             macro_block_size=2)
         writer.send(None)  # start the ffmpeg process
-        for frame in frames:
-            writer.send(np.ascontiguousarray(frame))
-        writer.close()
+        try:
+            for frame in frames:
+                writer.send(np.ascontiguousarray(frame))
+        finally:
+            writer.close()
     return path
 
 

@@ -139,3 +139,12 @@ def test_headline_shows_only_the_latest_version(store):
     headline, full = md.split("## Every row")
     assert "## smoke v2" in headline and "smoke v1" not in headline
     assert "smoke v1" in full and "smoke v2" in full
+
+
+def test_headline_never_mixes_two_budgets_of_one_version(store):
+    for seed in range(2):
+        _trial(store, "curious", seed, 0.5)
+        _trial(store, "muvfa-random", seed, 0.9, budget=OTHER_BUDGET)
+    md = lb.to_markdown(lb.build_rows(store.trials()), lb.DEFAULT_BASELINE)
+    headline = md.split("## Every row")[0]
+    assert headline.count("## smoke v1, budget") == 2

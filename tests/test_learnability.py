@@ -34,3 +34,5 @@ def test_record_every_epoch_and_resume(tmp_path):
     assert record["identity"]["table_goal_p"] == 0.5 and "versions" in record
     with pytest.raises(SystemExit, match="other arguments"):
         bench.main([*args, "--epochs", "4", "--updates", "2"])
+    with pytest.raises(SystemExit, match="other arguments"):  # another state shape, too
+        bench.main([*args, "--epochs", "4", "--seeds", "3"])

@@ -130,6 +130,8 @@ def test_perturbation_protocol_validates_and_only_it_carries_a_perturbation_in_i
     plain = dataclasses.replace(cell, perturbation=None)
     assert "perturbation" not in proto.resolved_config(plain)
     assert proto.trial_id(plain, 0) != proto.trial_id(cell, 0)
+    with pytest.raises(ValueError, match="has only 100"):
+        dataclasses.replace(cell, train=dataclasses.replace(cell.train, n_epochs=100))
     with pytest.raises(ValueError, match="does not have"):
         dataclasses.replace(cell, perturbation=dataclasses.replace(p.perturbation,
                                                                    module="push5"))
@@ -163,3 +165,12 @@ def test_a_field_added_with_its_default_keeps_every_trial_id():
     strip = lambda d: {k: v for k, v in d.items() if k != "_type"}  # noqa: E731
     assert strip(proto._jsonable(Old())) == strip(proto._jsonable(Old2()))
     assert strip(proto._jsonable(Old2(b=0.5))) == {"a": 1, "b": 0.5}
+
+
+def test_changing_an_added_fields_default_cannot_reuse_old_ids():
+    @dataclasses.dataclass(frozen=True)
+    class Later:  # the field's default moved from its legacy 0.0 to 0.5
+        b: float = identity.added_field(0.5, legacy=0.0)
+
+    assert proto._jsonable(Later()) == {"_type": "Later", "b": 0.5}  # a new trial
+    assert proto._jsonable(Later(b=0.0)) == {"_type": "Later"}  # the old trials' id

@@ -69,3 +69,8 @@ def test_mp4_without_ffmpeg_says_what_to_install(tmp_path, monkeypatch):
     monkeypatch.setattr(render, "ffmpeg_available", lambda: False)
     with pytest.raises(RuntimeError, match="pip install imageio-ffmpeg"):
         render.save_video([np.zeros((H, W, 3), np.uint8)], tmp_path / "clip.mp4")
+
+
+def test_mp4_refuses_odd_sizes_in_one_line(tmp_path):
+    with pytest.raises(ValueError, match="even width and height, got 161x120"):
+        render.save_video([np.zeros((H, W + 1, 3), np.uint8)], tmp_path / "odd.mp4")

@@ -171,6 +171,17 @@ def test_median_time_is_censored_when_half_the_seeds_never_got_there():
     assert stats.median_time([100, 200, 1000, 1000, 1000], [False, False, True, True, True]) \
         == (1000.0, True)
     assert stats.median_time([100, 200, 300, 1000], [False, False, False, True]) == (200.0, False)
+    # Exactly half censored: the median is not known to be below the budget.
+    assert stats.median_time([100, 200, 1000, 1000], [False, False, True, True]) == (1000.0, True)
     assert stats.format_time(1000.0, True) == ">1k"
     assert stats.format_time(24_000.0, False) == "24k"
     assert stats.format_time(float("nan"), False) == ""
+
+
+def test_mann_whitney_is_exact_under_ties():
+    # 4 of 5 seeds at 100 steps and one censored, against 5 censored: the exact permutation
+    # p-value is 6/252 = 0.0238 (the normal approximation said 0.00998: a false mark).
+    fast = np.array([100, 100, 100, 100, 1001.0])
+    never = np.full(5, 1001.0)
+    assert stats.mann_whitney(-fast, -never).pvalue == pytest.approx(6 / 252)
+    assert stats.significance(-fast, -never) == ""

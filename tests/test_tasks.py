@@ -276,3 +276,21 @@ def test_table_goals_put_pickplace_goals_on_the_table_only():
     assert np.all(half[~on_table, pick, 2] == goals[~on_table, pick, 2])
     with pytest.raises(ValueError, match="table_goal_p"):
         tasks.TaskConfig(table_goal_p=1.5)
+
+
+def test_fetch_sensor_offset_moves_the_entity_and_its_relative_positions(paper_env):
+    """Observation layout: grip 0:3, then 15 per cube (pos, pos - grip, euler, vel, ang vel)
+    from 10, then 3 per distractor (paper_env: 2 cubes, 2 distractors)."""
+    off = (0.1, -0.2, 0.3)
+    names = list(paper_env.config.module_names)
+    reach = paper_env.sensor_offset(names.index("reach"), off)
+    np.testing.assert_allclose(reach[0:3], off)
+    np.testing.assert_allclose(reach[13:16], np.negative(off))  # cube 0 - grip
+    np.testing.assert_allclose(reach[28:31], np.negative(off))  # cube 1 - grip
+    assert np.count_nonzero(reach) == 9
+    cube0 = paper_env.sensor_offset(names.index("pickplace0"), off)
+    np.testing.assert_allclose(cube0[10:16], np.tile(off, 2))
+    assert np.count_nonzero(cube0) == 6
+    d1 = paper_env.sensor_offset(names.index("distract1"), off)
+    np.testing.assert_allclose(d1[43:46], off)
+    assert np.count_nonzero(d1) == 3 and paper_env.observation_size == 46
