@@ -15,6 +15,14 @@ Episodes never terminate; they truncate at the task's time limit (state.info["tr
 `compute_reward(achieved, desired, info)` can relabel stored transitions with the env's own pure
 reward; `info` may be one dict or an array/sequence of dicts (what SB3's HER buffer passes).
 
+Stable-Baselines3's `HerReplayBuffer` passes a list of *empty* dicts unless
+`copy_info_dict=True`. An adapter with a fixed `module` needs nothing from them: the module is
+its own, and when that module is a Stack the goals are 6-D, `achieved_goal` = [cube, grip site]
+and `desired_goal` = [goal, goal], so the gripper clearance comes from the achieved goal (HER's
+relabelled goals keep a 6-D shape; only their first 3 dims are the goal). An adapter that draws
+its module per episode needs the module per transition: with empty infos it raises a one-line
+error that says to set `copy_info_dict=True` or to fix `module`.
+
 The jitted reset/step are shared by all adapters of one TaskConfig, so a vector of adapters
 compiles once.
 """
@@ -32,6 +40,7 @@ from gymnasium import spaces
 
 from .config import TaskConfig
 from .fetch_arm import ModularFetchArm
+from .modules import Kind
 from .registry import make, task_config
 
 
@@ -71,7 +80,10 @@ class GymGoalEnv(gym.Env):
         self._state = None
 
         obs_dim = self.env.observation_size + self.num_modules
-        goal = spaces.Box(-np.inf, np.inf, (3,), np.float32)
+        # A fixed Stack module carries the grip site in its goals (see the module docstring).
+        self._goal_carries_gripper = (self.module is not None and
+                                      config.modules[self.module].kind == Kind.STACK)
+        goal = spaces.Box(-np.inf, np.inf, (6 if self._goal_carries_gripper else 3,), np.float32)
         self.observation_space = spaces.Dict({
             "observation": spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32),
             "achieved_goal": goal, "desired_goal": goal})
@@ -85,6 +97,10 @@ class GymGoalEnv(gym.Env):
         key = jax.random.PRNGKey(int(self.np_random.integers(2**31)))
         if options and options.get("module") is not None:
             module = self._check_module(options["module"])
+            if self._goal_carries_gripper and module != self.module:
+                raise ValueError(f"this adapter is fixed to {self.module_names[self.module]} "
+                                 "(6-D goals that carry the grip site); build another adapter "
+                                 "for another module")
         elif self.module is not None:
             module = self.module
         else:
@@ -123,9 +139,16 @@ class GymGoalEnv(gym.Env):
         `info` is one step-info dict (its `module` and `gripper` broadcast against the goals) or
         an array/sequence of them, shaped like the goals' batch axes.
         """
-        module, gripper = self._info_arrays(info)
         achieved = np.asarray(achieved_goal, np.float32)
         desired = np.asarray(desired_goal, np.float32)
+        if self._goal_carries_gripper:
+            module = np.full(achieved.shape[:-1], self.module, np.int32)
+            achieved, gripper, desired = achieved[..., :3], achieved[..., 3:], desired[..., :3]
+        elif self.module is not None and not _has_info(info):
+            module = np.full(achieved.shape[:-1], self.module, np.int32)
+            gripper = np.zeros(achieved.shape, np.float32)  # only Stack reads it
+        else:
+            module, gripper = self._info_arrays(info)
         reward, _ = self._reward_fn(module, achieved, desired, gripper)
         return np.asarray(reward, np.float32)
 
@@ -152,16 +175,24 @@ class GymGoalEnv(gym.Env):
             state.obs, info["module"], info["outcomes"], info["goals"], info["gripper"],
             state.reward, state.metrics["success"], info["truncation"]))
         m = int(module)
+        achieved, desired = np.array(outcomes[m], np.float32), np.array(goals[m], np.float32)
+        if self._goal_carries_gripper:
+            achieved = np.concatenate([achieved, np.asarray(gripper, np.float32)])
+            desired = np.concatenate([desired, desired])
         observation = {
             "observation": np.concatenate([np.asarray(obs, np.float32), self._one_hot[m]]),
-            "achieved_goal": np.array(outcomes[m], np.float32),
-            "desired_goal": np.array(goals[m], np.float32)}
+            "achieved_goal": achieved, "desired_goal": desired}
         step_info = {"is_success": float(success), "module": m,
                      "gripper": np.array(gripper, np.float32)}
         return observation, float(reward), step_info, bool(truncation > 0)
 
     @staticmethod
     def _info_arrays(info) -> tuple[np.ndarray, np.ndarray]:
+        if not _has_info(info):
+            raise ValueError("compute_reward got infos without 'module' (SB3's HerReplayBuffer "
+                             "passes empty dicts by default): pass replay_buffer_kwargs="
+                             "dict(copy_info_dict=True), or build the adapter with a fixed "
+                             "module=")
         if isinstance(info, Mapping):
             return (np.asarray(info["module"], np.int32),
                     np.asarray(info["gripper"], np.float32))
@@ -175,3 +206,12 @@ class GymGoalEnv(gym.Env):
         gripper = np.array([np.asarray(d["gripper"], np.float32) for d in flat],
                            np.float32).reshape(infos.shape + (3,))
         return module, gripper
+
+
+def _has_info(info) -> bool:
+    """Whether `info` (one dict, or an array/sequence of dicts) carries the step infos."""
+    if isinstance(info, Mapping):
+        return "module" in info
+    first = next(iter(np.asarray(info, object).ravel()), None) if isinstance(
+        info, np.ndarray) else next(iter(info), None)
+    return isinstance(first, Mapping) and "module" in first

@@ -119,3 +119,44 @@ def test_render_rgb_array(gym_env):
     frame = env.render()
     env.close()
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 10
+
+
+# ---- exactly what Stable-Baselines3's HerReplayBuffer passes (copy_info_dict=False) ----------
+
+def _episode(env, module, steps=12, seed=3):
+    """(achieved, desired, infos, rewards) of one episode of `module` with random actions."""
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed)
+    rows = []
+    for _ in range(steps):
+        obs, reward, _, _, info = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        rows.append((obs["achieved_goal"], obs["desired_goal"], info, reward))
+    achieved, desired, infos, rewards = map(list, zip(*rows))
+    return np.stack(achieved), np.stack(desired), infos, np.array(rewards, np.float32)
+
+
+@pytest.mark.parametrize("module", [REACH, 1, 2, STACK])  # reach, push0, pickplace0, stack0on1
+def test_fixed_module_needs_no_infos_as_sb3_passes_them(gym_env, module):
+    env = GymGoalEnv(TASK, module=module)
+    achieved, desired, infos, rewards = _episode(env, module)
+    empty = np.array([{} for _ in infos], object)  # SB3: a list of empty dicts per batch row
+    np.testing.assert_array_equal(env.compute_reward(achieved, desired, empty), rewards)
+    # HER relabelling: SB3 puts future achieved goals in place of the desired ones.
+    future = np.roll(achieved, -1, axis=0)
+    relabelled = env.compute_reward(achieved, future, empty)
+    copied = np.array(infos, object)  # copy_info_dict=True gives the same answer
+    np.testing.assert_array_equal(env.compute_reward(achieved, future, copied), relabelled)
+    if module == STACK:  # 6-D: [cube, grip] / [goal, goal]; clearance from the achieved grip
+        assert env.observation_space["achieved_goal"].shape == (6,)
+        g = np.array([0.0, 0.0, 0.45], np.float32)
+        near, far = np.r_[g, g], np.r_[g, g + [0, 0, 0.2]]
+        assert env.compute_reward(near, np.r_[g, g], [{}]) == -1.0
+        assert env.compute_reward(far, np.r_[g, g], [{}]) == 0.0
+        with pytest.raises(ValueError, match="fixed to stack0on1"):
+            env.reset(options={"module": REACH})
+
+
+def test_drawn_module_with_empty_infos_says_what_to_set(gym_env):
+    achieved, desired, _, _ = _episode(gym_env, None)
+    with pytest.raises(ValueError, match="copy_info_dict=True"):
+        gym_env.compute_reward(achieved, desired, [{} for _ in achieved])
