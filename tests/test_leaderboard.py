@@ -148,3 +148,16 @@ def test_headline_never_mixes_two_budgets_of_one_version(store):
     md = lb.to_markdown(lb.build_rows(store.trials()), lb.DEFAULT_BASELINE)
     headline = md.split("## Every row")[0]
     assert headline.count("## smoke v1, budget") == 2
+
+
+def test_row_numbers_known_answer(store):
+    # Three seeds with final success 0.2, 0.5, 0.8 reached linearly over 2 epochs of 100 env
+    # steps: AUC over env steps of the curve (final/2, final) is 0.75 * final.
+    for seed, final in enumerate((0.2, 0.5, 0.8)):
+        _trial(store, "curious", seed, final)
+    (row,) = lb.build_rows(store.trials())
+    assert row.final == pytest.approx(0.5)
+    assert row.final_ci == pytest.approx(4.302653 * 0.3 / np.sqrt(3), rel=1e-5)  # t(.975, 2)
+    assert row.auc == pytest.approx(0.75 * 0.5)
+    assert row.final_iqm == pytest.approx(0.5)  # trim 25 % of 3 values: none cut, mean
+    assert row.auc_ci == pytest.approx(0.75 * row.final_ci, rel=1e-5)

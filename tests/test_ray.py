@@ -80,10 +80,11 @@ def test_smoke_study_on_ray_gives_the_local_table(executor, tmp_path):
         assert scaling.to_csv(ray_rows, scaling.RESULT_COLUMNS) == scaling.to_csv(
             local_rows, scaling.RESULT_COLUMNS)
         assert metrics(remote) == metrics(local) and len(metrics(local)) > 0
+        assert len(ray_cost) == 2
         assert all(r["env_steps_per_s"] > 0 and r["compile_s"] > 0 for r in ray_cost)
         assert scaling.run(study, remote, str(tmp_path / "work_ray"), executor) == []
         paths = scaling.write_outputs(study, remote, tmp_path / "out")
-        assert all(p.stat().st_size > 0 for p in paths)
+        assert len(paths) == 6 and all(p.stat().st_size > 0 for p in paths)
 
 
 def test_a_failed_task_is_retried(executor, tmp_path):
