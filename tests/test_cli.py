@@ -1,18 +1,17 @@
 """The curious-bench CLI: the smoke protocol end to end, kill-and-rerun, and bad inputs.
 
-One module fixture runs the smoke protocol in a subprocess, kills it once the first cell is in
-the store (or, should the run have finished by then, runs it again from scratch and kills it as
-soon as it has started), and reruns it; every test then reads that one store (JAX's persistent
-compile cache, shared with the subprocess, makes reruns of this file fast).
+One module fixture runs the smoke protocol in a subprocess that kills itself right after the
+store commits its first cell (tests/kill_after_first_cell.py: an exact kill point, not a race),
+and reruns it; every test then reads that one store (JAX's persistent compile cache, shared with
+the subprocess, makes reruns of this file fast).
 """
 
 import os
-import shutil
+import pathlib
 import signal
 import sqlite3
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -38,20 +37,17 @@ def _finished(store_path, status="finished"):
         return {}
 
 
-def _run_and_kill(argv, store, ready):
-    """Start `curious-bench run` in a child; SIGKILL it once `ready()` holds. Returns (finished
-    trials at the kill, whether it was still running, its stderr)."""
-    child = subprocess.Popen([sys.executable, "-m", "curious_bench.cli", *argv],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.time() + 600
-    while not ready() and child.poll() is None and time.time() < deadline:
-        time.sleep(0.05)
-    before = _finished(store)
-    killed = child.poll() is None
-    if killed:
-        os.kill(child.pid, signal.SIGKILL)
-    child.wait()
-    return before, killed, child.stderr.read().decode()[-2000:]
+def _run_and_kill_after_first_cell(argv, log):
+    """Run `curious-bench run` in a child that SIGKILLs itself right after the store commits
+    its first finished cell (tests/kill_after_first_cell.py, loaded as an agent plug-in
+    module); its stderr goes to `log`, a file, so a full pipe can never block it."""
+    env = {**os.environ, agents.PLUGIN_ENV: "kill_after_first_cell",
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(pathlib.Path(__file__).parent),
+                                                       os.environ.get("PYTHONPATH")]))}
+    with open(log, "wb") as err:
+        child = subprocess.run([sys.executable, "-m", "curious_bench.cli", *argv],
+                               stdout=subprocess.DEVNULL, stderr=err, env=env, timeout=900)
+    return child.returncode
 
 
 @pytest.fixture(scope="module")
@@ -59,21 +55,18 @@ def smoke_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("smoke")
     store, work = root / "results.sqlite", root / "work"
     argv = ["run", "--protocol", "smoke", "--store", str(store), "--work-dir", str(work)]
-    before, killed, err = _run_and_kill(argv, store, lambda: len(_finished(store)) >= N_SEEDS)
-    assert len(before) >= N_SEEDS, err
-    if not killed:  # it finished before the kill: start over, and kill it while it trains
-        store.unlink()
-        shutil.rmtree(work)
-        before, killed, err = _run_and_kill(argv, store,
-                                            lambda: len(_finished(store, "running")) > 0)
-        assert killed and len(before) < N_SEEDS * len(SMOKE.cells()), err
+    code = _run_and_kill_after_first_cell(argv, root / "child.log")
+    log = (root / "child.log").read_text()[-2000:]
+    assert code == -signal.SIGKILL, log
+    before = _finished(store)
+    assert len(before) == N_SEEDS, log  # exactly the first cell, and nothing after it
+    assert len(_finished(store, "running")) == N_SEEDS * (len(SMOKE.cells()) - 1)
     assert cli.main(argv) == 0
-    return dict(store=store, work=work, root=root, before=before, killed=killed)
+    return dict(store=store, work=work, root=root, before=before)
 
 
 def test_kill_and_rerun_loses_nothing_and_duplicates_nothing(smoke_run):
     after = _finished(smoke_run["store"])
-    assert smoke_run["killed"], "the run finished before it could be interrupted"
     # Every trial finished before the kill is still there, untouched (skipped, not rerun).
     for trial, wall in smoke_run["before"].items():
         assert after[trial] == wall
