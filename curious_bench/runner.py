@@ -290,10 +290,18 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
                   wall_time=result.wall_time, compile_time=result.compile_time,
                   env_steps=result.env_steps, peak_memory=result.peak_memory)
     trials = [{**row, **shared} for row in trial_rows(result.cell)]
+    # The driver's ids name both tables; a worker that resolved the cell to other ids (another
+    # agent registry or package version) is refused rather than stored under two names.
+    ids = tuple(row["trial_id"] for row in trials)
+    if result.trial_ids != ids or result.cell_id != trials[0]["cell_id"]:
+        raise UserError(f"{result.cell.task_id} {result.cell.agent_name}: the worker resolved "
+                        f"the cell to trial ids {list(result.trial_ids)}, this driver to "
+                        f"{list(ids)}; driver and workers must run the same package versions "
+                        "and agent plug-ins")
     rec = result.records
     scalars = [k for k, v in rec.items() if v.ndim == 2 and k not in COUNTERS]
     epochs = []
-    for i, tid in enumerate(result.trial_ids):
+    for i, tid in enumerate(ids):
         for e in range(rec["epoch"].shape[1]):
             row = dict(trial_id=tid, epoch=int(rec["epoch"][i, e]),
                        env_steps=int(rec["env_steps"][i, e]),

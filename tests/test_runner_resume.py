@@ -128,3 +128,30 @@ def test_cells_are_sent_with_an_absolute_work_dir(tmp_path, monkeypatch):
         assert runner.run_cells([CELL], store, "relative/work", executor) == []
     assert executor.items == [CELL]
     assert executor.fn.keywords["work_dir"] == str(tmp_path / "relative" / "work")
+
+
+def test_result_rows_refuse_ids_the_driver_does_not_recognise():
+    """Trial and epoch rows both carry the driver's ids; a worker that resolved the cell to
+    other ids (another registry) is refused instead of writing rows under two names."""
+    import dataclasses
+
+    import numpy as np
+
+    from curious_bench import protocol as proto
+    from curious_bench import runner
+
+    cell = proto.get_protocol("smoke").cells()[0]
+    n = len(cell.seeds)
+    records = {"epoch": np.ones((n, 1)), "env_steps": np.full((n, 1), 8.0),
+               "eval_success_mean": np.zeros((n, 1))}
+    good = runner.CellResult(
+        cell=cell, cell_id=proto.cell_id(cell),
+        trial_ids=tuple(proto.trial_id(cell, s) for s in cell.seeds), records=records,
+        epoch_wall=np.ones(1), wall_time=1.0, compile_time=0.5, env_steps=8, peak_memory=None,
+        versions={}, device="cpu", module_names=("reach",), achievable=(True,),
+        resumed_from_epoch=0)
+    trials, epochs = runner.result_rows(good)
+    assert [t["trial_id"] for t in trials] == [e["trial_id"] for e in epochs]
+    stale = dataclasses.replace(good, trial_ids=("0" * 16,) * n)
+    with pytest.raises(ValueError, match="the worker resolved the cell"):
+        runner.result_rows(stale)
