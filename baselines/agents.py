@@ -9,12 +9,13 @@ goals are laid out for the networks, and its DDPG hyperparameters. The training 
 
 from __future__ import annotations
 
-from curious_bench.errors import UserError
 import dataclasses
 import importlib
 import importlib.metadata
 import os
 from typing import Literal
+
+from curious_bench.errors import UserError
 
 from . import ddpg
 from . import selectors as sel

@@ -143,6 +143,7 @@ def update(learner: Learner, config: DDPGConfig, batch: Transitions) -> tuple[Le
 
 def polyak_update(learner: Learner, config: DDPGConfig) -> Learner:
     """Targets track the main networks slowly; called once per cycle."""
-    mix = lambda target, main: config.polyak * target + (1.0 - config.polyak) * main
+    def mix(target, main):
+        return config.polyak * target + (1.0 - config.polyak) * main
     return learner.replace(target_actor=jax.tree.map(mix, learner.target_actor, learner.actor),
                            target_critic=jax.tree.map(mix, learner.target_critic, learner.critic))

@@ -105,7 +105,8 @@ def flat_relabel(buffer: replay.ReplayBuffer, key: jax.Array, batch_size: int,
     relabel = idx.relabelled[:, None, None]
     goal = jnp.where(relabel, future, eps.goals[e, t])
     next_goal = jnp.where(relabel, future, eps.goals[e, t + 1])
-    reward, _ = flat_reward(compute_reward, eps.outcomes[e, t + 1], next_goal, eps.gripper[e, t + 1])
+    reward, _ = flat_reward(compute_reward, eps.outcomes[e, t + 1], next_goal,
+                            eps.gripper[e, t + 1])
     return idx.replace(goal=goal, next_goal=next_goal, reward=reward)
 
 

@@ -3,5 +3,12 @@
 
 from curious_bench.tasks.standin import *  # noqa: F401,F403
 from curious_bench.tasks.standin import (  # noqa: F401
-    BOX_HIGH, BOX_LOW, DEFAULT_MODULES, MAX_DISPLACEMENT, PUSH_RADIUS, PointPushStandin,
-    StandinConfig, StandinState)
+    BOX_HIGH,
+    BOX_LOW,
+    DEFAULT_MODULES,
+    MAX_DISPLACEMENT,
+    PUSH_RADIUS,
+    PointPushStandin,
+    StandinConfig,
+    StandinState,
+)

@@ -273,7 +273,8 @@ class Trainer:
         return self.config.cycles_per_epoch * self.config.n_envs
 
     def run(self, state: TrainState, n_epochs: int):
-        """`n_epochs` more epochs from `state` (static count); records have leading axis n_epochs."""
+        """`n_epochs` more epochs from `state` (a static count); records have leading axis
+        n_epochs."""
         return jax.lax.scan(self.epoch, state, None, n_epochs)
 
     def __call__(self, key: jax.Array):

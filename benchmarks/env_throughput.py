@@ -240,7 +240,7 @@ def measure_jax(spec: dict) -> dict:
     return out
 
 
-def _mujoco_initial_states(mj, model, n_cubes: int, n: int, rng) -> "np.ndarray":
+def _mujoco_initial_states(mj, model, n_cubes: int, n: int, rng):
     """Full-physics initial states placed like ModularFetchArm.reset (fingers half open, cubes
     sampled in the start square >= 10 cm from the gripper and from each other)."""
     import numpy as np
@@ -258,7 +258,8 @@ def _mujoco_initial_states(mj, model, n_cubes: int, n: int, rng) -> "np.ndarray"
         placed = [centre]
         for a in cubes:
             for _ in range(1000):
-                xy = centre + rng.uniform(-fetch_arm.CUBE_START_RANGE, fetch_arm.CUBE_START_RANGE, 2)
+                half = fetch_arm.CUBE_START_RANGE
+                xy = centre + rng.uniform(-half, half, 2)
                 if all(np.linalg.norm(xy - p) >= fetch_arm.CUBE_MIN_SEPARATION for p in placed):
                     break
             placed.append(xy)
@@ -268,7 +269,7 @@ def _mujoco_initial_states(mj, model, n_cubes: int, n: int, rng) -> "np.ndarray"
     return states
 
 
-def _mujoco_controls(model, n: int, env_steps: int, n_substeps: int, rng) -> "np.ndarray":
+def _mujoco_controls(model, n: int, env_steps: int, n_substeps: int, rng):
     """Open-loop random controls with the env's action semantics: the gripper target walks by
     MAX_DISPLACEMENT * U(-1, 1) per control step (clipped to the ctrl range), the fingers get
     0.5 * FINGER_OPEN * (1 + U(-1, 1)); each held for n_substeps physics steps."""

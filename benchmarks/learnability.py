@@ -1,12 +1,13 @@
 """Learnability of one cube module alone: evaluation success against env steps, resumable.
 
-    python benchmarks/learnability.py --module push0 --out leaderboard/benchmarks/learnability_push0.json
+    python benchmarks/learnability.py --module push0 \
+        --out leaderboard/benchmarks/learnability_push0.json
 
 Trains `--agent` (default muvfa-random: with one module this is DDPG + HER) on a task variant
 of the Modular Fetch Arm whose only module is `--module` (push0, pickplace0, stack0on1, ...;
 the current task version's physics and goal spaces; `--table-goal-p 0.5` puts half of
-Pick&Place's goals on the table, as FetchPickAndPlace does), over `--seeds` vmapped seeds, one jitted
-epoch at a time. The default budget is the original code's 19 workers: 38 episodes and 40
+Pick&Place's goals on the table, as FetchPickAndPlace does), over `--seeds` vmapped seeds, one
+jitted epoch at a time. The default budget is the original code's 19 workers: 38 episodes and 40
 updates at batch 4 864 (19 x 256) per cycle, 50 cycles per epoch (95 000 env steps and 2 000
 updates per epoch), with a replay buffer of 40 000 episodes, every episode of a 2 M-step run
 (the original's buffers never filled; about 7.7 KB per episode of a 1-cube task).

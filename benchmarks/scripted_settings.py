@@ -47,7 +47,8 @@ def markdown_table(path: pathlib.Path) -> str:
             "|---|---|---|---|---|---|---|---|---|"]
     for line in path.read_text().splitlines():
         r = json.loads(line)
-        ph, ok, dropped = r["physics"], r["success"], r["episodes_where_a_lifted_cube_left_the_grasp"]
+        ph, ok = r["physics"], r["success"]
+        dropped = r["episodes_where_a_lifted_cube_left_the_grasp"]
         rows.append(
             f"| {ph['timestep']} x {ph['n_substeps']} | {ph['solver_iterations']} / "
             f"{ph['ls_iterations']} | {ph['impratio']} | {r['episodes']} ({r['seed']}) | "

@@ -11,9 +11,10 @@ the store as it arrives, so an executor never touches the store.
 
 from __future__ import annotations
 
-from curious_bench.errors import UserError
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Protocol
+
+from curious_bench.errors import UserError
 
 
 class Executor(Protocol):

@@ -13,7 +13,6 @@ tables are written as `records.csv`.
 
 from __future__ import annotations
 
-from curious_bench.errors import UserError
 import csv
 import dataclasses
 import html
@@ -26,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from curious_bench import figures, stats
+from curious_bench.errors import UserError
 from curious_bench.protocol import budget_digest
 from curious_bench.store import Store, Trial
 
@@ -207,7 +207,8 @@ def _times(row: Row, modules) -> str:
 
 def _cells(row: Row) -> list[str]:
     lo, hi = row.final_iqm_ci
-    final = f"{row.final:.3f} ± {row.final_ci:.3f}" + (f" {row.final_mark}" if row.final_mark else "")
+    final = f"{row.final:.3f} ± {row.final_ci:.3f}" + (f" {row.final_mark}"
+                                                        if row.final_mark else "")
     auc = f"{row.auc:.3f} ± {row.auc_ci:.3f}" + (f" {row.auc_mark}" if row.auc_mark else "")
     modules = ", ".join(f"{k} {v:.2f}" for k, v in row.modules.items())
     return [f"{row.protocol} v{row.version}", row.budget, row.task, row.agent, str(row.seeds),
@@ -309,7 +310,8 @@ def to_csv(rows: list[Row]) -> str:
         times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
                  for v in r.times.get((m, h), ("", "", ""))]
         writer.writerow([r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final,
-                         r.final_ci, r.final_iqm, *r.final_iqm_ci, r.final_mark, r.auc, r.auc_ci, r.auc_mark,
+                         r.final_ci, r.final_iqm, *r.final_iqm_ci, r.final_mark, r.auc,
+                         r.auc_ci, r.auc_mark,
                          *[r.modules.get(m, "") for m in modules], *times, r.env_steps,
                          r.wall_time, r.device])
     return out.getvalue()

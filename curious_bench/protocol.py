@@ -12,7 +12,6 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
 
 from __future__ import annotations
 
-from curious_bench.errors import UserError
 import dataclasses
 import enum
 import hashlib
@@ -22,6 +21,7 @@ from typing import Any
 from curious_bench import identity, tasks
 from curious_bench.baselines import agents as agent_registry
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
+from curious_bench.errors import UserError
 
 STANDIN_TASK = "PointPush-Standin-v1"
 
@@ -117,7 +117,8 @@ class CellSpec:
 
 
 def _protocols() -> dict[str, Protocol]:
-    every_agent = tuple(agent_registry.list_agents())  # resolved when asked: late registrations count
+    # Resolved when asked, so late registrations count.
+    every_agent = tuple(agent_registry.list_agents())
     return {
         "smoke": Protocol("smoke", 1, "CI, about a minute: stand-in task, every agent, tiny budget",
                           (STANDIN_TASK,), every_agent, (0, 1), BUDGETS["smoke"]),

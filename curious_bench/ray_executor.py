@@ -27,12 +27,13 @@ its workers on a trusted network (or behind a firewall/VPN) and never expose the
 
 from __future__ import annotations
 
-from curious_bench.baselines.agents import PLUGIN_ENV
-from curious_bench.errors import UserError
 import dataclasses
 import os
 import sys
 from typing import Any, Callable, Iterable, Iterator
+
+from curious_bench.baselines.agents import PLUGIN_ENV
+from curious_bench.errors import UserError
 
 INSTALL_HINT = "the Ray executor needs Ray: pip install 'curious-bench[ray]'"
 CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"  # forwarded to workers (see cli.enable_compile_cache)

@@ -6,18 +6,18 @@ against the stored cell id, so the checkpoint found is the one this trial wrote.
 
 from __future__ import annotations
 
-from curious_bench.errors import UserError
 import json
 import pathlib
 
 import jax
 
+from curious_bench import tasks
 from curious_bench.baselines import agents, checkpoint, ddpg, train
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
+from curious_bench.errors import UserError
 from curious_bench.protocol import CellSpec, cell_id
 from curious_bench.runner import seed_keys
 from curious_bench.store import Store
-from curious_bench import tasks
 
 
 def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:

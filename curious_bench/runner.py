@@ -13,13 +13,12 @@ in one transaction as it arrives, and then prunes the cell's checkpoints to the 
 
 from __future__ import annotations
 
-from curious_bench.errors import UserError
 import dataclasses
 import functools
 import importlib.metadata
 import os
-import platform
 import pathlib
+import platform
 import resource
 import shutil
 import sys
@@ -31,11 +30,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from rich.console import Console
-from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                           TimeElapsedColumn, TimeRemainingColumn)
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 from curious_bench import tasks
 from curious_bench.baselines import agents, train
+from curious_bench.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
 from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
 from curious_bench.store import Store, scalars_json, to_json

@@ -25,7 +25,6 @@ peak memory) and their figures.
 
 from __future__ import annotations
 
-from curious_bench.errors import UserError
 import csv
 import dataclasses
 import io
@@ -35,6 +34,7 @@ import numpy as np
 
 from curious_bench import stats
 from curious_bench.baselines.train import TrainConfig
+from curious_bench.errors import UserError
 from curious_bench.protocol import BUDGETS, CellSpec
 from curious_bench.store import Store, Trial
 from curious_bench.tasks import fetch_id

@@ -5,7 +5,8 @@
 - `seed_ci`: the 95 % Student-t CI of a mean over seeds, t(0.975, n - 1) standard errors with n
   the seeds with a finite value (with 2-3 seeds, 1.96 would be far too narrow).
 - `mann_whitney`: one-tailed Mann-Whitney U (is `x` stochastically greater than `y`?), its
-  exact permutation p-value (ties included), compared at alpha = 0.01 (SPEC §3); `welch`: Welch's unequal-variance t-test.
+  exact permutation p-value (ties included), compared at alpha = 0.01 (SPEC §3); `welch`:
+  Welch's unequal-variance t-test.
 - `significance`: a mark from the Mann-Whitney test, or `NOT_TESTABLE` when so few seeds that
   even complete separation cannot reach alpha (`min_pvalue`).
 - `iqm` / `iqm_ci`: interquartile mean (25 % trimmed mean) with a percentile-bootstrap CI.

@@ -11,5 +11,5 @@ from .fetch_arm import ModularFetchArm
 from .modules import Kind, Module
 from .registry import LATEST_VERSION, TASKS, fetch_id, list_tasks, make, task_config
 
-__all__ = ["LATEST_VERSION", "TASKS", "fetch_id", "Kind", "Module", "ModularFetchArm", "TaskConfig", "achievable_task",
-           "list_tasks", "make", "paper_task", "task_config"]
+__all__ = ["LATEST_VERSION", "TASKS", "fetch_id", "Kind", "Module", "ModularFetchArm",
+           "TaskConfig", "achievable_task", "list_tasks", "make", "paper_task", "task_config"]

@@ -18,11 +18,10 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import mujoco
+import numpy as np
 from brax import math as brax_math
 from brax.envs.base import PipelineEnv, State
-
 from brax.io import mjcf
 
 from . import distractors, linalg, scene
@@ -47,7 +46,8 @@ class ModularFetchArm(PipelineEnv):
         self.modules = mod.module_arrays(config.modules, config.n_cubes)
         m = self.mj_model
         self._grip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grip")
-        self._cube_qpos = [int(m.jnt_qposadr[m.joint(f"cube{i}").id]) for i in range(config.n_cubes)]
+        self._cube_qpos = [int(m.jnt_qposadr[m.joint(f"cube{i}").id])
+                           for i in range(config.n_cubes)]
         self._cube_qvel = [int(m.jnt_dofadr[m.joint(f"cube{i}").id]) for i in range(config.n_cubes)]
         self._ctrl_low = jnp.asarray(m.actuator_ctrlrange[:3, 0])
         self._ctrl_high = jnp.asarray(m.actuator_ctrlrange[:3, 1])

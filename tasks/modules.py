@@ -158,7 +158,8 @@ def compute_reward(arrays: ModuleArrays, module: jax.Array, achieved: jax.Array,
 
 def all_successes(arrays: ModuleArrays, achieved: jax.Array, goals: jax.Array,
                   gripper: jax.Array) -> jax.Array:
-    """Success of every module at once: achieved, goals (..., N, 3), gripper (..., 3) -> (..., N)."""
+    """Success of every module at once: achieved, goals (..., N, 3), gripper (..., 3) ->
+    (..., N)."""
     ids = jnp.arange(arrays.num_modules)
     return compute_reward(arrays, ids, achieved, goals, gripper[..., None, :])[1]
 

@@ -66,7 +66,8 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    return list(TASKS)  # latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D; then -v1; stand-ins
+    # Latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D; then -v1; stand-ins.
+    return list(TASKS)
 
 
 def task_config(task_id: str) -> TaskConfig | StandinConfig:

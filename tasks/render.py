@@ -10,14 +10,14 @@ translucent sphere added to the rendered scene (coloured like the module's cube;
     render.record_episode(env, functools.partial(scripted.scripted_action, env),
                           jax.random.PRNGKey(0), module=2, path="pickplace.gif")
 
-OpenGL backend. MuJoCo picks it from `MUJOCO_GL` when `mujoco` is first imported (`curious_bench.tasks`
-imports it), and its default is GLFW, which needs a display. When `MUJOCO_GL` is unset this module
-switches the Renderer to EGL, which works headless: with a GPU through its driver, without one
-through Mesa's software rasteriser (llvmpipe). Set `MUJOCO_GL` before Python starts to choose
-another backend (`glfw` with a display; `osmesa` needs the libosmesa6 package). Debian/Ubuntu
-packages for headless EGL: libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri; MP4s use the ffmpeg
-binary of the imageio-ffmpeg wheel (or an ffmpeg on PATH)
-(GIFs are written with Pillow and need nothing else).
+OpenGL backend. MuJoCo picks it from `MUJOCO_GL` when `mujoco` is first imported
+(`curious_bench.tasks` imports it), and its default is GLFW, which needs a display. When
+`MUJOCO_GL` is unset this module switches the Renderer to EGL, which works headless: with a
+GPU through its driver, without one through Mesa's software rasteriser (llvmpipe). Set
+`MUJOCO_GL` before Python starts to choose another backend (`glfw` with a display; `osmesa`
+needs the libosmesa6 package). Debian/Ubuntu packages for headless EGL: libegl1 libopengl0
+libegl-mesa0 libgl1-mesa-dri (tools/system-deps.sh). MP4s use the ffmpeg binary of the
+imageio-ffmpeg wheel; GIFs are written with Pillow and need nothing else.
 """
 
 from __future__ import annotations

@@ -68,7 +68,8 @@ def test_flat_relabelling_uses_one_future_step_for_all_modules():
     np.testing.assert_array_equal(next_goal[~r, :, 1], np.repeat(t[~r, None] + 1, N, 1))
     assert len(set(zip(ep[r], ft[r]))) > 20  # t' varies over samples
     with pytest.raises(ValueError, match="module descriptor"):
-        goal_layouts.flat_relabel(buffer, jax.random.key(0), 8, lambda *a: mod.compute_reward(_arrays(), *a),
+        goal_layouts.flat_relabel(buffer, jax.random.key(0), 8,
+                                  lambda *a: mod.compute_reward(_arrays(), *a),
                                   train_module=jnp.zeros(8, jnp.int32))
 
 
@@ -148,5 +149,6 @@ def test_her_flat_runs_end_to_end_under_vmap(env):
     # the policy reads every module's goal: changing an inactive module's goal changes actions
     learner = jax.tree.map(lambda x: x[0], state.learner)
     obs, goals = jnp.zeros(env.observation_size), jnp.full((env.num_modules, 3), 0.1)
-    act = lambda g: ddpg.policy(learner, small.ddpg, obs, jnp.int32(0), g)
+    def act(g):
+        return ddpg.policy(learner, small.ddpg, obs, jnp.int32(0), g)
     assert not np.allclose(act(goals), act(goals.at[2].add(0.1)))

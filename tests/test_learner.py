@@ -146,8 +146,8 @@ def test_critic_target_bootstraps_and_clips():
 
 def _updates(config, batch, n):
     """n DDPG updates on one fixed batch, as one jitted loop."""
-    return jax.jit(lambda l: jax.lax.fori_loop(
-        0, n, lambda _, l: ddpg.update(l, config, batch)[0], l))
+    return jax.jit(lambda learner: jax.lax.fori_loop(
+        0, n, lambda _, state: ddpg.update(state, config, batch)[0], learner))
 
 
 def test_critic_fits_one_step_target():
@@ -172,7 +172,7 @@ def test_critic_value_iteration_reaches_fixed_point():
     batch = batch.replace(next_obs=batch.obs, action=ddpg.policy(
         learner, config, batch.obs, batch.module, batch.goal))
     fit = _updates(config, batch, 300)
-    cycle = jax.jit(lambda l: ddpg.polyak_update(fit(l), config))
+    cycle = jax.jit(lambda learner: ddpg.polyak_update(fit(learner), config))
     for _ in range(15):
         learner = cycle(learner)
     _, q = ddpg.critic_loss(learner.critic, learner, config, batch)
@@ -187,7 +187,9 @@ def test_actor_moves_to_argmax_of_probe_critic():
     learner = learner.replace(critic=_linear_critic(learner.critic, w))
     batch = _probe_batch()
     a_star = 4 * w / (2 * config.action_l2)
-    act = lambda l: ddpg.policy(l, config, batch.obs, batch.module, batch.goal)
+    def act(state):
+        return ddpg.policy(state, config, batch.obs, batch.module, batch.goal)
+
     start = float(jnp.abs(act(learner) - a_star).max())
     learner = _updates(config, batch, 400)(learner)
     assert float(jnp.abs(act(learner) - a_star).max()) < min(0.03, start / 5)

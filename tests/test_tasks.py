@@ -10,8 +10,7 @@ import pytest
 
 from curious_bench import tasks
 from curious_bench.tasks import modules as mod
-from curious_bench.tasks import scene
-from curious_bench.tasks import scripted
+from curious_bench.tasks import scene, scripted
 from curious_bench.tasks.wrappers import EpisodeResetWrapper
 
 # ---- registry and configs ------------------------------------------------------------------------
@@ -87,7 +86,8 @@ def test_every_task_traces_to_documented_shapes(task_id):
     state = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
     n = env.num_modules
     assert state.obs.shape == (env.config.observation_size,)
-    assert env.config.observation_size == 10 + 15 * env.config.n_cubes + 3 * env.config.n_distractors
+    config = env.config
+    assert config.observation_size == 10 + 15 * config.n_cubes + 3 * config.n_distractors
     assert state.info["goals"].shape == (n, 3) and state.info["outcomes"].shape == (n, 3)
     stepped = jax.eval_shape(env.step, state, jax.ShapeDtypeStruct((4,), jnp.float32))
     assert jax.tree.structure(stepped) == jax.tree.structure(state)
