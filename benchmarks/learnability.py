@@ -38,12 +38,10 @@ from curious_bench.baselines import train as tr
 from curious_bench.tasks import modules as mod
 
 # Every single-module variant a learnability run can use: (module, cubes the scene needs).
-MODULES = {m.name: (m, max(m.cube, m.target) + 1)
-           for m in (mod.Module(mod.Kind.PUSH, c) for c in range(2))}
-MODULES.update({m.name: (m, max(m.cube, m.target) + 1)
-                for m in (mod.Module(mod.Kind.PICK_PLACE, c) for c in range(2))})
-MODULES.update({m.name: (m, 2) for m in (mod.Module(mod.Kind.STACK, 0, 1),
-                                         mod.Module(mod.Kind.STACK, 1, 0))})
+_CHOICES = (mod.Module(mod.Kind.PUSH, 0), mod.Module(mod.Kind.PUSH, 1),
+            mod.Module(mod.Kind.PICK_PLACE, 0), mod.Module(mod.Kind.PICK_PLACE, 1),
+            mod.Module(mod.Kind.STACK, 0, 1), mod.Module(mod.Kind.STACK, 1, 0))
+MODULES = {m.name: (m, max(m.cube, m.target) + 1) for m in _CHOICES}
 # Arguments that define the run: a resumed run must use the same ones.
 IDENTITY = ("module", "agent", "seeds", "n_envs", "cycles", "updates", "batch_size", "n_eval",
             "buffer_episodes", "table_goal_p")
