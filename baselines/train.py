@@ -187,6 +187,13 @@ def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key,
     return ddpg.polyak_update(learner, agent.ddpg), jax.tree.map(jnp.mean, metrics)
 
 
+def all_finite(tree) -> jax.Array:
+    """() bool: every floating-point leaf of `tree` is finite (no NaN or inf)."""
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)
+              if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)]
+    return jnp.all(jnp.stack(leaves)) if leaves else jnp.asarray(True)
+
+
 def eval_modules(env, n_eval: int) -> np.ndarray:
     """Round-robin over achievable modules: balanced per-module counts (goals stay random)."""
     achievable = np.flatnonzero(np.asarray(env.modules.achievable))
@@ -257,6 +264,8 @@ class Trainer:
         state, metrics = jax.lax.scan(self.cycle, state, None, self.config.cycles_per_epoch)
         key, eval_key = jax.random.split(state.key)
         records = jax.tree.map(jnp.mean, metrics)
+        # Divergence: the run stores such a trial as failed at this epoch, not as a result.
+        records["finite"] = all_finite(state.learner) & all_finite(metrics)
         records.update(evaluate(self.env, state.learner, self.config, self.agent, eval_key,
                                 self.obs_offset(state.epoch)))
         records["selector_probs"] = self.selector.probs(state.selector)

@@ -7,8 +7,10 @@ success (mean over seeds with a 95 % Student-t CI, and the IQM with a bootstrap 
 success per achievable module, seeds, env steps per seed, the cell's wall time, device, and
 significance marks against a baseline agent (one-tailed Mann-Whitney U at alpha = 0.01 over
 seeds: ▲ better, ▼ worse, no mark: no significant difference, n/a: too few seeds to ever reach
-alpha, no baseline: the baseline has no trials in that group). The per-epoch records behind the
-tables are written as `records.csv`.
+alpha, no baseline: the baseline has no trials in that group). Trials whose training diverged
+(stored as failed) are counted and shown as failed, with the epoch, never as 0 success; the
+statistics are over the finished seeds. The per-epoch records behind the tables are written as
+`records.csv`.
 """
 
 from __future__ import annotations
@@ -67,6 +69,10 @@ class Row:
         default_factory=dict)
     final_mark: str = ""
     auc_mark: str = ""
+    failed_epochs: tuple[int, ...] = ()  # seeds whose training diverged: the epoch of each
+
+
+FAILED = "failed"  # the mark of a row whose every seed diverged
 
 
 def key_of(t: Trial) -> Key:
@@ -155,11 +161,38 @@ def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str)
                             *c, *theirs[name]))
 
 
-def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE) -> list[Row]:
-    groups = group(trials)
+def failed_row(key: Key, failed: list[Trial]) -> Row:
+    """A group in which every seed diverged: no statistics, only that it failed."""
+    nan = float("nan")
+    return Row(*key, seeds=0, final=nan, final_ci=nan, final_iqm=nan, final_iqm_ci=(nan, nan),
+               auc=nan, auc_ci=nan, modules={}, env_steps=0,
+               wall_time=float(np.mean([t.meta["wall_time"] or 0.0 for t in failed])),
+               device=failed[0].meta["device"] or "", final_mark=FAILED, auc_mark=FAILED)
+
+
+def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE,
+               failed: list[Trial] = ()) -> list[Row]:
+    """One row per group of finished trials (marked against `baseline`), and one per group of
+    failed trials only; every row lists the epochs at which its failed seeds diverged."""
+    groups, failed_groups = group(trials), group(list(failed))
     rows = [summarize(k, v) for k, v in sorted(groups.items())]
     mark_against(rows, groups, baseline)
+    rows += [failed_row(k, v) for k, v in failed_groups.items() if k not in groups]
+    rows.sort(key=lambda r: Key(r.protocol, r.version, r.budget, r.task, r.agent))
+    for row in rows:
+        key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
+        row.failed_epochs = tuple(sorted(int(t.meta["failed_epoch"])
+                                         for t in failed_groups.get(key, [])))
     return rows
+
+
+def _seeds(row: Row) -> str:
+    """'5', or '3 + 2 failed (diverged at epochs 4, 7)'."""
+    if not row.failed_epochs:
+        return str(row.seeds)
+    return (f"{row.seeds} + {len(row.failed_epochs)} failed (diverged at epoch"
+            f"{'s' if len(row.failed_epochs) > 1 else ''} "
+            f"{', '.join(map(str, row.failed_epochs))})")
 
 
 # -- table formats -----------------------------------------------------------------------------
@@ -206,12 +239,16 @@ def _times(row: Row, modules) -> str:
 
 
 def _cells(row: Row) -> list[str]:
+    if row.seeds == 0:
+        return [f"{row.protocol} v{row.version}", row.budget, row.task, row.agent, _seeds(row),
+                "failed: every seed diverged", "", "", "", "", "", f"{row.wall_time:.1f}",
+                row.device]
     lo, hi = row.final_iqm_ci
     final = f"{row.final:.3f} ± {row.final_ci:.3f}" + (f" {row.final_mark}"
                                                         if row.final_mark else "")
     auc = f"{row.auc:.3f} ± {row.auc_ci:.3f}" + (f" {row.auc_mark}" if row.auc_mark else "")
     modules = ", ".join(f"{k} {v:.2f}" for k, v in row.modules.items())
-    return [f"{row.protocol} v{row.version}", row.budget, row.task, row.agent, str(row.seeds),
+    return [f"{row.protocol} v{row.version}", row.budget, row.task, row.agent, _seeds(row),
             final,
             f"{row.final_iqm:.3f} [{lo:.3f}, {hi:.3f}]", auc, modules,
             _times(row, row.modules), str(row.env_steps), f"{row.wall_time:.1f}", row.device]
@@ -235,9 +272,13 @@ def _learned(rows: list[Row]) -> list[str]:
 def _headline_cell(row: Row | None, learned: list[str]) -> list[str]:
     if row is None:
         return ["—"]
+    if row.seeds == 0:
+        return [f"failed: all {len(row.failed_epochs)} seeds diverged"]
     parts = [f"final {_with_mark(f'{row.final:.2f} ± {row.final_ci:.2f}', row.final_mark)}",
              f"AUC {_with_mark(f'{row.auc:.2f} ± {row.auc_ci:.2f}', row.auc_mark)}"]
     parts += [f"{m} to 0.5 / 0.9: {_time(row, m, 0.5)} / {_time(row, m, 0.9)}" for m in learned]
+    if row.failed_epochs:
+        parts.append(_seeds(row).split(" + ", 1)[1])
     return parts
 
 
@@ -266,7 +307,7 @@ def _headline(title: str, rows: list[Row]) -> Headline:
     for task in dict.fromkeys(r.task for r in rows):
         by_agent = {r.agent: r for r in rows if r.task == task}
         learned = _learned(list(by_agent.values()))
-        first = next(iter(by_agent.values()))
+        first = max(by_agent.values(), key=lambda r: r.seeds)  # not an all-failed row
         label = task + ("" if learned else " (no module reached 0.5)")
         matrix.append((f"{label}, {first.seeds} seeds, {first.env_steps} env steps/seed",
                        [_headline_cell(by_agent.get(a), learned) for a in agents]))
@@ -305,7 +346,8 @@ def to_csv(rows: list[Row]) -> str:
                      *[f"t{round(100 * h)}_{m}{part}" for m in modules
                        for h in stats.COMPETENCE_THRESHOLDS
                        for part in ("", "_censored", "_mark")],
-                     "env_steps", "cell_wall_time_s", "device"])
+                     "env_steps", "cell_wall_time_s", "device", "failed_seeds",
+                     "failed_epochs"])
     for r in rows:
         times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
                  for v in r.times.get((m, h), ("", "", ""))]
@@ -313,7 +355,8 @@ def to_csv(rows: list[Row]) -> str:
                          r.final_ci, r.final_iqm, *r.final_iqm_ci, r.final_mark, r.auc,
                          r.auc_ci, r.auc_mark,
                          *[r.modules.get(m, "") for m in modules], *times, r.env_steps,
-                         r.wall_time, r.device])
+                         r.wall_time, r.device, len(r.failed_epochs),
+                         " ".join(map(str, r.failed_epochs))])
     return out.getvalue()
 
 
@@ -406,11 +449,11 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
     out_dir = pathlib.Path(out_dir)
     check_writable(out_dir)
     with Store(store_path, create=False) as store:
-        trials = store.trials(protocol)
-    if not trials:
+        trials, failed = store.trials(protocol), store.trials(protocol, status="failed")
+    if not trials and not failed:
         raise UserError(f"no finished trials in {store_path}"
                          + (f" for protocol {protocol!r}" if protocol else ""))
-    rows = build_rows(trials, baseline)  # refuses repeated seeds before anything is written
+    rows = build_rows(trials, baseline, failed)  # refuses repeated seeds before writing
     images = _figures(group(trials), out_dir) if with_figures else []
     paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
              "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}

@@ -54,7 +54,8 @@ LIBRARIES = ("curious-bench", "jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "
 # Per-module records (N,) per epoch that have their own store columns; other scalars go to JSON.
 MODULE_RECORDS = {"eval_success": "success_json", "competence": "competence_json",
                   "lp": "lp_json", "selector_probs": "probs_json"}
-COUNTERS = ("epoch", "episodes", "env_steps", "eval_success_mean")
+# Records with a column or a status of their own, not copied into metrics_json.
+OWN_FIELDS = ("epoch", "episodes", "env_steps", "eval_success_mean", "finite")
 
 
 @dataclasses.dataclass
@@ -75,6 +76,16 @@ class CellResult:
     module_names: tuple[str, ...]
     achievable: tuple[bool, ...]
     resumed_from_epoch: int
+    # Per seed: the first epoch (1-based) whose parameters or losses were not finite, or None.
+    failed_epoch: tuple[int | None, ...] = ()
+
+
+def failed_epochs(records: dict[str, np.ndarray]) -> tuple[int | None, ...]:
+    """Per seed, the first epoch (1-based, as stored) at which training diverged, or None."""
+    finite = np.asarray(records["finite"], bool)  # (seeds, epochs)
+    epochs = np.asarray(records["epoch"])
+    return tuple(int(epochs[i, np.argmin(row)]) if not row.all() else None
+                 for i, row in enumerate(finite))
 
 
 def library_versions() -> dict[str, str]:
@@ -171,7 +182,10 @@ def _resume(directory: pathlib.Path, fresh_state, warn=_warn):
         done = int(np.asarray(state.epoch).reshape(-1)[0])
         history = _load_history(directory, done)
         if history is not None:
-            return state, history[0], history[1], done
+            records = history[0]
+            if records and "finite" not in records:  # saved before divergence was recorded
+                records["finite"] = np.ones(records["epoch"].shape, bool)
+            return state, records, history[1], done
         break
     if directory.exists():  # no usable checkpoint with its records: start this cell afresh
         if checkpoint.all_steps(directory):
@@ -250,6 +264,8 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
                             keep=KEEP_CHECKPOINTS)
             success = float(np.nanmean(records["eval_success_mean"][:, -1]))
             bar.update(task, completed=done, success=f"{success:.2f}")
+            if all(e is not None for e in failed_epochs(records)):
+                break  # every seed diverged: what is left would train NaNs
     return CellResult(
         cell=cell, cell_id=cid, trial_ids=tuple(trial_id(cell, s) for s in cell.seeds),
         records=records, epoch_wall=wall, wall_time=prior_wall + time.perf_counter() - start,
@@ -257,7 +273,7 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
         peak_memory=peak_memory(), versions=library_versions(), device=device_description(),
         module_names=tuple(m.name for m in env.config.modules),
         achievable=tuple(bool(a) for a in np.asarray(env.modules.achievable)),
-        resumed_from_epoch=resumed_from)
+        resumed_from_epoch=resumed_from, failed_epoch=failed_epochs(records))
 
 
 class _NoProgress:
@@ -296,6 +312,10 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
                   wall_time=result.wall_time, compile_time=result.compile_time,
                   env_steps=result.env_steps, peak_memory=result.peak_memory)
     trials = [{**row, **shared} for row in trial_rows(result.cell)]
+    failed = result.failed_epoch or (None,) * len(trials)
+    for row, epoch in zip(trials, failed):
+        if epoch is not None:  # stored as failed, with its records up to that epoch
+            row.update(status="failed", failed_epoch=epoch)
     # The driver's ids name both tables; a worker that resolved the cell to other ids (another
     # agent registry or package version) is refused rather than stored under two names.
     ids = tuple(row["trial_id"] for row in trials)
@@ -305,10 +325,12 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
                         f"{list(ids)}; driver and workers must run the same package versions "
                         "and agent plug-ins")
     rec = result.records
-    scalars = [k for k, v in rec.items() if v.ndim == 2 and k not in COUNTERS]
+    scalars = [k for k, v in rec.items() if v.ndim == 2 and k not in OWN_FIELDS]
     epochs = []
     for i, tid in enumerate(ids):
         for e in range(rec["epoch"].shape[1]):
+            if failed[i] is not None and rec["epoch"][i, e] > failed[i]:
+                break
             row = dict(trial_id=tid, epoch=int(rec["epoch"][i, e]),
                        env_steps=int(rec["env_steps"][i, e]),
                        wall_time=float(result.epoch_wall[e]),
@@ -321,13 +343,14 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
 
 
 def pending(cells: Iterable[CellSpec], store: Store) -> list[CellSpec]:
-    """The unfinished part of each cell: the whole cell when none of its seeds is finished in
-    the store, a cell of just the unfinished seeds when some are (a trial's id depends on its
-    own seed only, so theirs match), nothing when all are."""
+    """The part of each cell still to run: the whole cell when none of its seeds has ended
+    (finished or failed) in the store, a cell of just those seeds when some have (a trial's id
+    depends on its own seed only, so theirs match), nothing when all have. A failed trial is
+    not rerun: the same config diverges the same way (it is deterministic)."""
     out = []
     for cell in cells:
         ids = {s: trial_id(cell, s) for s in cell.seeds}
-        done = store.finished(ids.values())
+        done = store.ended(ids.values())
         todo = tuple(s for s in cell.seeds if ids[s] not in done)
         if todo:
             out.append(cell if len(todo) == len(cell.seeds)
@@ -344,19 +367,27 @@ def run_cells(cells: Iterable[CellSpec], store: Store, work_dir: str | os.PathLi
     todo = pending(cells, store)
     console.print(f"{len(cells) - len(todo)} of {len(cells)} cells already finished; "
                   f"running {len(todo)} ({sum(len(c.seeds) for c in todo)} unfinished trials)")
+    failed = store.failed(trial_id(c, s) for c in cells for s in c.seeds)
+    if failed:
+        console.print(f"{len(failed)} trials failed earlier (training diverged) and are not "
+                      "rerun: the same config diverges the same way; see the leaderboard")
     store.mark_running(row for cell in todo for row in trial_rows(cell))
     # Absolute, so that workers started elsewhere (Ray) and this driver name the same directory
     work_dir = os.path.abspath(work_dir)
     fn = functools.partial(run_cell, work_dir=work_dir, chunk_epochs=chunk_epochs)
     results = []
     for result in (executor or LocalExecutor()).map(fn, todo):
-        kept = store.write_finished(*result_rows(result))
+        kept = store.write_results(*result_rows(result))
         if kept:  # e.g. another driver finished them meanwhile: theirs stay
             console.print(f"{len(kept)} trials were already finished in the store; kept those")
         finalize_checkpoints(pathlib.Path(work_dir) / "checkpoints" / result.cell_id)
+        diverged = [f"seed {s} at epoch {e}" for s, e in
+                    zip(result.cell.seeds, result.failed_epoch) if e is not None]
         console.print(f"finished {result.cell.task_id} {result.cell.agent_name} "
                       f"({len(result.trial_ids)} seeds, {result.wall_time:.1f} s, "
-                      f"compile {result.compile_time:.1f} s)")
+                      f"compile {result.compile_time:.1f} s)"
+                      + (f"; diverged (stored as failed): {', '.join(diverged)}"
+                         if diverged else ""))
         results.append(result)
     return results
 

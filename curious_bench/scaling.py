@@ -192,9 +192,20 @@ def _mark(x: np.ndarray, baseline: np.ndarray | None) -> str:
     return stats.significance(x, baseline)
 
 
-def result_rows(study: Study, trials: list[Trial]) -> list[dict]:
-    """One row per (series point, agent): final success and AUC with 95 % CIs and marks."""
+def _failed_row(point, agent: str, n_failed: int) -> dict:
+    """A (point, agent) whose every seed diverged: no statistics, only that it failed."""
+    nan, mark = float("nan"), "failed"
+    return dict(series=point.series, n_modules=point.n_modules, task=point.task_id, agent=agent,
+                seeds=0, failed=n_failed, final=nan, final_ci=nan, final_mark=mark, auc=nan,
+                auc_ci=nan, auc_mark=mark, t50=nan, t50_censored=False, t50_mark=mark, t90=nan,
+                t90_censored=False, t90_mark=mark)
+
+
+def result_rows(study: Study, trials: list[Trial], failed: list[Trial] = ()) -> list[dict]:
+    """One row per (series point, agent): final success and AUC with 95 % CIs and marks, over
+    the finished seeds; `failed` counts the seeds whose training diverged (stored as failed)."""
     groups, rows = group_trials(study, trials), []
+    failed_groups = group_trials(study, list(failed))
     for p in study.points:
         base = groups.get((p.task_id, study.baseline))
         base_final, base_auc = final_and_auc(base) if base else (None, None)
@@ -202,13 +213,17 @@ def result_rows(study: Study, trials: list[Trial]) -> list[dict]:
         base_times = {h: competence_time(base, module, h) for h in stats.COMPETENCE_THRESHOLDS
                       } if base else {}
         for agent in study.agents:
+            n_failed = len(failed_groups.get((p.task_id, agent), []))
             if (p.task_id, agent) not in groups:
+                if n_failed:
+                    rows.append(_failed_row(p, agent, n_failed))
                 continue
             final, area = final_and_auc(groups[(p.task_id, agent)])
             is_base = agent == study.baseline
             (fm, fh), (am, ah) = stats.seed_ci(final), stats.seed_ci(area)
             row = dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
-                       seeds=final.size, final=float(fm), final_ci=float(fh),
+                       seeds=final.size, failed=n_failed, final=float(fm),
+                       final_ci=float(fh),
                        final_mark="" if is_base else _mark(final, base_final),
                        auc=float(am), auc_ci=float(ah),
                        auc_mark="" if is_base else _mark(area, base_auc))
@@ -258,13 +273,15 @@ def cost_rows(study: Study, trials: list[Trial]) -> list[dict]:
 
 
 def tables(study: Study, store: Store) -> tuple[list[dict], list[dict]]:
-    """(result rows, cost rows) from the store's finished trials of the study's protocol."""
+    """(result rows, cost rows) from the store's trials of the study's protocol (finished;
+    failed ones are counted in the result rows)."""
     trials = store.trials(study.protocol)
-    return result_rows(study, trials), cost_rows(study, trials)
+    failed = store.trials(study.protocol, status="failed")
+    return result_rows(study, trials, failed), cost_rows(study, trials)
 
 
 # -- outputs: Markdown + CSV tables, figures ----------------------------------------------------
-RESULT_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "final", "final_ci",
+RESULT_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "failed", "final", "final_ci",
                   "final_mark", "auc", "auc_ci", "auc_mark", "t50", "t50_censored", "t50_mark",
                   "t90", "t90_censored", "t90_mark")
 COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps_per_s", "compile_s",
@@ -285,6 +302,11 @@ def to_csv(rows: list[dict], columns: tuple[str, ...]) -> str:
     return out.getvalue()
 
 
+def _seeds(row: dict) -> str:
+    """'5', or '4 + 1 failed' (seeds whose training diverged)."""
+    return f"{row['seeds']}" + (f" + {row['failed']} failed" if row["failed"] else "")
+
+
 def results_markdown(study: Study, rows: list[dict]) -> str:
     """Final and AUC success as mean ± 95 % CI over seeds, with Mann-Whitney marks."""
     module = study.competence_module
@@ -292,11 +314,13 @@ def results_markdown(study: Study, rows: list[dict]) -> str:
             f"steps to 0.5 | {module}: env steps to 0.9 |\n"
             "|---|---|---|---|---|---|---|---|---|\n")
     body = "".join(
-        f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {r['seeds']} | "
-        f"{r['final']:.3f} ± {r['final_ci']:.3f} {r['final_mark']} | "
-        f"{r['auc']:.3f} ± {r['auc_ci']:.3f} {r['auc_mark']} | "
-        f"{stats.format_time(r['t50'], r['t50_censored'])} {r['t50_mark']} | "
-        f"{stats.format_time(r['t90'], r['t90_censored'])} {r['t90_mark']} |\n" for r in rows)
+        f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {_seeds(r)} | "
+        + ("failed: every seed diverged | | | |\n" if r["seeds"] == 0 else
+           f"{r['final']:.3f} ± {r['final_ci']:.3f} {r['final_mark']} | "
+           f"{r['auc']:.3f} ± {r['auc_ci']:.3f} {r['auc_mark']} | "
+           f"{stats.format_time(r['t50'], r['t50_censored'])} {r['t50_mark']} | "
+           f"{stats.format_time(r['t90'], r['t90_censored'])} {r['t90_mark']} |\n")
+        for r in rows)
     note = (f"\n± is the {stats.SEED_CI} (t(0.975, n - 1) standard errors). ▲ / ▼: better "
             f"/ worse than `{study.baseline}` on the same task, one-tailed Mann-Whitney U, alpha "
             f"{stats.ALPHA}; no mark: tested, no significant difference; {stats.NOT_TESTABLE}: "
@@ -306,7 +330,9 @@ def results_markdown(study: Study, rows: list[dict]) -> str:
             f"to 0.5 / 0.9: until `{module}`'s evaluation success first reached it, median over "
             f"seeds; `>N`: censored (half the seeds or more never got there in the N env steps "
             f"of the run); marked by the same test with lower as better, a censored time "
-            f"counting as later than every observed one.\n")
+            f"counting as later than every observed one. `+ k failed`: k seeds whose training "
+            f"diverged (stored as failed, not counted in the statistics; all failed: `failed`)."
+            f"\n")
     return head + body + note
 
 

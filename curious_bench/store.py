@@ -3,12 +3,15 @@
 Our files carry `PRAGMA application_id = APPLICATION_ID` and `PRAGMA user_version =
 SCHEMA_VERSION`. Opening anything else (a foreign SQLite database, a non-SQLite file, a newer
 schema) raises `StoreError` before a single byte is written. Every write is one transaction, and
-rows are keyed (trial id; trial id + epoch), so a rerun never duplicates; a finished trial is
-never overwritten (a later write of it is skipped and reported).
+rows are keyed (trial id; trial id + epoch), so a rerun never duplicates; an ended trial
+(finished or failed) is never overwritten (a later write of it is skipped and reported).
+A version-1 store is read as it is and upgraded in place (one transaction, every row kept) the
+first time this version writes to it.
 
 Tables
   trials  one row per trial (task x agent x seed): ids, protocol, config JSON, library versions,
-          device, status ('running' | 'finished'), wall/compile time, env steps, peak memory
+          device, status ('running' | 'finished' | 'failed': diverged, at `failed_epoch`),
+          wall/compile time, env steps, peak memory
   epochs  one row per trial and epoch: success per module, achievable mean, competence, LP,
           selection probabilities, env steps, wall time, other scalar metrics (JSON)
 """
@@ -27,18 +30,26 @@ import numpy as np
 from curious_bench.errors import UserError
 
 APPLICATION_ID = 0x43424E43  # "CBNC": curious_bench
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)  # 1: no failed status (upgraded on the first write)
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
-_SCHEMA = """
-CREATE TABLE trials (
+_TRIALS = """
+CREATE TABLE {name} (
   trial_id TEXT PRIMARY KEY, cell_id TEXT NOT NULL, protocol TEXT NOT NULL,
   protocol_version INTEGER NOT NULL, task TEXT NOT NULL, agent TEXT NOT NULL,
-  seed INTEGER NOT NULL, status TEXT NOT NULL CHECK (status IN ('running', 'finished')),
+  seed INTEGER NOT NULL,
+  status TEXT NOT NULL CHECK (status IN ('running', 'finished', 'failed')),
   config_json TEXT NOT NULL, versions_json TEXT, device TEXT, module_names_json TEXT,
   achievable_json TEXT, n_epochs INTEGER, wall_time REAL, compile_time REAL, env_steps INTEGER,
-  peak_memory INTEGER, updated_at TEXT NOT NULL DEFAULT (datetime('now'))
+  peak_memory INTEGER, updated_at TEXT NOT NULL DEFAULT (datetime('now')),
+  failed_epoch INTEGER
 );
+"""
+_V1_TRIAL_COLUMNS = ("trial_id, cell_id, protocol, protocol_version, task, agent, seed, status, "
+                     "config_json, versions_json, device, module_names_json, achievable_json, "
+                     "n_epochs, wall_time, compile_time, env_steps, peak_memory, updated_at")
+_SCHEMA = _TRIALS.format(name="trials") + """
 CREATE TABLE epochs (
   trial_id TEXT NOT NULL REFERENCES trials(trial_id), epoch INTEGER NOT NULL,
   env_steps INTEGER, wall_time REAL, success_mean REAL, success_json TEXT,
@@ -51,7 +62,8 @@ CREATE INDEX trials_by_cell ON trials(protocol, task, agent);
 TRIAL_FIELDS = ("trial_id", "cell_id", "protocol", "protocol_version", "task", "agent", "seed",
                 "status", "config_json", "versions_json", "device", "module_names_json",
                 "achievable_json", "n_epochs", "wall_time", "compile_time", "env_steps",
-                "peak_memory")
+                "peak_memory", "failed_epoch")
+ENDED = ("finished", "failed")  # a trial in either state is never run or written again
 EPOCH_FIELDS = ("trial_id", "epoch", "env_steps", "wall_time", "success_mean", "success_json",
                 "competence_json", "lp_json", "probs_json", "metrics_json")
 
@@ -60,7 +72,7 @@ class StoreError(UserError):
     """The file is not a curious_bench results store (or cannot be used as one)."""
 
 
-def _check_existing(path: pathlib.Path) -> None:
+def _check_existing(path: pathlib.Path) -> int:
     """Refuse anything that is not ours without writing to it."""
     with open(path, "rb") as f:
         head = f.read(len(_SQLITE_MAGIC))
@@ -80,9 +92,10 @@ def _check_existing(path: pathlib.Path) -> None:
     if app_id != APPLICATION_ID:
         raise StoreError(f"{path} is an SQLite file but not a curious_bench results store "
                          f"(application_id {app_id}, expected {APPLICATION_ID})")
-    if version != SCHEMA_VERSION:
+    if version not in READABLE_VERSIONS:
         raise StoreError(f"{path} has store schema version {version}; this curious_bench reads "
-                         f"version {SCHEMA_VERSION}")
+                         f"versions {', '.join(map(str, READABLE_VERSIONS))}")
+    return version
 
 
 @dataclasses.dataclass
@@ -109,8 +122,9 @@ class Store:
         if self.path.is_dir():
             raise StoreError(f"{self.path} is a directory, not a results store file")
         exists = self.path.exists() and self.path.stat().st_size > 0
+        self.version = SCHEMA_VERSION
         if exists:
-            _check_existing(self.path)
+            self.version = _check_existing(self.path)
         elif not create:
             raise StoreError(f"no results store at {self.path}")
         elif not self.path.parent.exists():
@@ -131,7 +145,31 @@ class Store:
         except sqlite3.OperationalError as e:
             raise StoreError(f"cannot write a store at {self.path}: {e}") from None
 
+    def _upgrade(self) -> None:
+        """Version 1 -> 2 before the first write: the trials table gains the 'failed' status
+        and `failed_epoch` (SQLite cannot alter a CHECK, so the table is rebuilt and every row
+        copied, in one transaction with the version bump)."""
+        if self.version == SCHEMA_VERSION:
+            return
+        self.con.execute("PRAGMA foreign_keys = OFF")  # epochs reference trials while it is rebuilt
+        try:
+            self.con.executescript(
+                "BEGIN IMMEDIATE; " + _TRIALS.format(name="trials_v2")
+                + f"; INSERT INTO trials_v2 ({_V1_TRIAL_COLUMNS}) SELECT {_V1_TRIAL_COLUMNS} "
+                "FROM trials; DROP TABLE trials; ALTER TABLE trials_v2 RENAME TO trials; "
+                "CREATE INDEX trials_by_cell ON trials(protocol, task, agent); "
+                f"PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
+        except sqlite3.Error as e:
+            if self.con.in_transaction:
+                self.con.execute("ROLLBACK")
+            raise StoreError(f"cannot upgrade {self.path} to store schema version "
+                             f"{SCHEMA_VERSION}: {e}") from None
+        finally:
+            self.con.execute("PRAGMA foreign_keys = ON")
+        self.version = SCHEMA_VERSION
+
     def transaction(self):
+        self._upgrade()
         return _Transaction(self.con)
 
     def close(self) -> None:
@@ -145,7 +183,7 @@ class Store:
 
     # -- writes (the driver only) ------------------------------------------------------------
     def mark_running(self, rows: Iterable[dict]) -> None:
-        """Record trials as started; a finished trial is never demoted."""
+        """Record trials as started; an ended (finished or failed) trial is never demoted."""
         with self.transaction():
             for row in rows:
                 row = {**row, "status": "running"}
@@ -154,16 +192,22 @@ class Store:
                     f"({', '.join('?' * len(TRIAL_FIELDS))}) ON CONFLICT(trial_id) DO NOTHING",
                     [row.get(k) for k in TRIAL_FIELDS])
 
-    def write_finished(self, trial_rows: Iterable[dict], epoch_rows: Iterable[dict]) -> set[str]:
-        """Trials and all their epochs in one transaction: all land, or none. Trials already
-        finished in the store are left untouched (with their epochs); their ids are returned."""
+    def write_results(self, trial_rows: Iterable[dict], epoch_rows: Iterable[dict]) -> set[str]:
+        """Ended trials and all their epochs in one transaction: all land, or none. A row's
+        status is 'finished' unless it says 'failed' (then with `failed_epoch`). Trials already
+        ended in the store are left untouched (with their epochs); their ids are returned."""
         trial_rows, epoch_rows = list(trial_rows), list(epoch_rows)
         with self.transaction():
-            kept = self.finished(row["trial_id"] for row in trial_rows)
+            kept = self.ended(row["trial_id"] for row in trial_rows)
             trial_rows = [row for row in trial_rows if row["trial_id"] not in kept]
             epoch_rows = [row for row in epoch_rows if row["trial_id"] not in kept]
             for row in trial_rows:
-                row = {**row, "status": "finished"}
+                status = row.get("status", "finished")
+                if status not in ENDED or (status == "failed") != (row.get("failed_epoch")
+                                                                   is not None):
+                    raise ValueError(f"trial {row['trial_id']}: status {status!r} with "
+                                     f"failed_epoch {row.get('failed_epoch')!r}")
+                row = {**row, "status": status}
                 self.con.execute(
                     f"INSERT OR REPLACE INTO trials ({', '.join(TRIAL_FIELDS)}) VALUES "
                     f"({', '.join('?' * len(TRIAL_FIELDS))})", [row.get(k) for k in TRIAL_FIELDS])
@@ -174,14 +218,24 @@ class Store:
         return kept
 
     # -- reads -------------------------------------------------------------------------------
-    def finished(self, trial_ids: Iterable[str]) -> set[str]:
+    def _with_status(self, trial_ids: Iterable[str], statuses: tuple[str, ...]) -> set[str]:
         ids = list(trial_ids)
         if not ids:
             return set()
         rows = self.con.execute(
-            f"SELECT trial_id FROM trials WHERE status = 'finished' AND trial_id IN "
-            f"({', '.join('?' * len(ids))})", ids).fetchall()
+            f"SELECT trial_id FROM trials WHERE status IN ({', '.join('?' * len(statuses))}) "
+            f"AND trial_id IN ({', '.join('?' * len(ids))})", [*statuses, *ids]).fetchall()
         return {r[0] for r in rows}
+
+    def finished(self, trial_ids: Iterable[str]) -> set[str]:
+        return self._with_status(trial_ids, ("finished",))
+
+    def failed(self, trial_ids: Iterable[str]) -> set[str]:
+        return self._with_status(trial_ids, ("failed",))
+
+    def ended(self, trial_ids: Iterable[str]) -> set[str]:
+        """Finished or failed: the trials a run skips."""
+        return self._with_status(trial_ids, ENDED)
 
     def count(self, table: str) -> int:
         if table not in ("trials", "epochs"):
@@ -193,11 +247,13 @@ class Store:
         if protocol is not None:
             query, args = query + " AND protocol = ?", args + [protocol]
         rows = self.con.execute(query + " ORDER BY task, agent, seed", args).fetchall()
-        return [dict(r) for r in rows]
+        return [{"failed_epoch": None, **dict(r)} for r in rows]  # v1 stores have no such column
 
-    def trials(self, protocol: str | None = None) -> list[Trial]:
-        """Finished trials with their epoch records (arrays), ordered by task, agent, seed."""
-        return [Trial(meta, self._epochs(meta["trial_id"])) for meta in self.trial_meta(protocol)]
+    def trials(self, protocol: str | None = None, status: str = "finished") -> list[Trial]:
+        """Trials with their epoch records (arrays), ordered by task, agent, seed. A failed
+        trial's records end at the epoch where it diverged."""
+        return [Trial(meta, self._epochs(meta["trial_id"]))
+                for meta in self.trial_meta(protocol, status)]
 
     def _epochs(self, trial_id: str) -> dict[str, np.ndarray]:
         rows = self.con.execute("SELECT * FROM epochs WHERE trial_id = ? ORDER BY epoch",

@@ -7,13 +7,13 @@ import signal
 
 from curious_bench.store import Store
 
-_write_finished = Store.write_finished
+_write_results = Store.write_results
 
 
 def _write_then_die(self, *args, **kwargs):
-    kept = _write_finished(self, *args, **kwargs)
+    kept = _write_results(self, *args, **kwargs)
     os.kill(os.getpid(), signal.SIGKILL)
     return kept
 
 
-Store.write_finished = _write_then_die
+Store.write_results = _write_then_die

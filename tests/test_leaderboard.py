@@ -32,7 +32,7 @@ def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUD
                    success_mean=final * (e + 1) / n,
                    success_json=to_json([*curve[e], np.nan]), metrics_json="{}")
               for e in range(n)]
-    store.write_finished([trial], epochs)
+    store.write_results([trial], epochs)
 
 
 @pytest.fixture

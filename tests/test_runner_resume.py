@@ -100,7 +100,7 @@ def test_driver_reruns_only_unfinished_seeds(uninterrupted, tmp_path):
     with Store(tmp_path / "r.sqlite") as store:
         trials, epochs = runner.result_rows(result)
         seed0 = proto.trial_id(CELL, 0)
-        store.write_finished([t for t in trials if t["trial_id"] == seed0],
+        store.write_results([t for t in trials if t["trial_id"] == seed0],
                              [e for e in epochs if e["trial_id"] == seed0])
         (todo,) = runner.pending([CELL], store)
         assert todo.seeds == (1,) and proto.trial_id(todo, 1) == proto.trial_id(CELL, 1)

@@ -128,3 +128,19 @@ def test_time_to_competence_columns_known_answer_with_censoring():
     assert (base["t90"], base["t90_censored"], base["t90_mark"]) == (3000.0, True, "")
     md = scaling.results_markdown(study, list(rows.values()))
     assert ">3k" in md and "reach: env steps to 0.9" in md
+
+
+def test_failed_seeds_are_counted_and_an_all_failed_cell_is_marked_failed():
+    study = dataclasses.replace(scaling.get_study("smoke"), seeds=tuple(range(5)))
+    point = study.points[0]
+    trials = [fake_trial(study, point.task_id, "curious", s, [0.2, 0.8]) for s in range(4)]
+    failed = [fake_trial(study, point.task_id, "curious", 4, [0.0]),
+              *[fake_trial(study, point.task_id, scaling.BASELINE, s, [0.0]) for s in range(5)]]
+    rows = scaling.result_rows(study, trials, failed)[:2]  # the distractor series' point
+    assert [(r["agent"], r["seeds"], r["failed"]) for r in rows] == [
+        ("curious", 4, 1), (scaling.BASELINE, 0, 5)]
+    assert rows[0]["final"] == pytest.approx(0.8)  # over the finished seeds only
+    assert rows[0]["final_mark"] == scaling.NO_BASELINE  # the baseline has no finished seed
+    assert rows[1]["final_mark"] == rows[1]["t50_mark"] == "failed"
+    md = scaling.results_markdown(study, rows)
+    assert "| 4 + 1 failed |" in md and "| 0 + 5 failed | failed: every seed diverged |" in md

@@ -33,7 +33,7 @@ def test_new_store_is_marked_and_round_trips(tmp_path):
     with st.Store(path) as s:
         s.mark_running([trial])
         assert s.finished(["t1"]) == set()
-        s.write_finished([trial], epochs)
+        s.write_results([trial], epochs)
         assert s.finished(["t1", "t2"]) == {"t1"}
     con = sqlite3.connect(path)
     assert con.execute("PRAGMA application_id").fetchone()[0] == st.APPLICATION_ID
@@ -57,8 +57,8 @@ def test_rewrite_never_overwrites_a_finished_trial_and_running_never_demotes(tmp
         row["success_mean"] = 0.9
     with st.Store(tmp_path / "r.sqlite") as s:
         s.mark_running([trial])
-        assert s.write_finished([trial], epochs) == set()
-        assert s.write_finished([other_trial], other_epochs) == {"t1"}  # skipped, reported
+        assert s.write_results([trial], epochs) == set()
+        assert s.write_results([other_trial], other_epochs) == {"t1"}  # skipped, reported
         s.mark_running([other_trial])
         assert s.count("trials") == 1 and s.count("epochs") == 3
         assert s.finished(["t1"]) == {"t1"}
@@ -71,7 +71,7 @@ def test_a_running_trial_is_replaced_by_its_finished_rows(tmp_path):
     trial, epochs = _rows()
     with st.Store(tmp_path / "r.sqlite") as s:
         s.mark_running([{**trial, "env_steps": None}])
-        s.write_finished([trial], epochs)
+        s.write_results([trial], epochs)
         (t,) = s.trials()
         assert t.meta["status"] == "finished" and t.meta["env_steps"] == trial["env_steps"]
 
@@ -81,7 +81,7 @@ def test_failed_write_leaves_nothing(tmp_path):
     epochs[-1]["trial_id"] = None  # violates NOT NULL mid-transaction
     with st.Store(tmp_path / "r.sqlite") as s:
         with pytest.raises(sqlite3.IntegrityError):
-            s.write_finished([trial], epochs)
+            s.write_results([trial], epochs)
         assert s.count("trials") == 0 and s.count("epochs") == 0
 
 
@@ -125,7 +125,7 @@ def test_odd_characters_in_the_path(tmp_path):
     path = tmp_path / "a?b#c%41.sqlite"  # would end the read-only URI's path if not escaped
     trial, epochs = _rows()
     with st.Store(path) as s:
-        s.write_finished([trial], epochs)
+        s.write_results([trial], epochs)
     before = sorted(p.name for p in tmp_path.iterdir())
     with st.Store(path, create=False) as s:  # reopening checks the marks through the URI
         assert s.finished(["t1"]) == {"t1"}
