@@ -219,8 +219,9 @@ def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str 
     from curious_bench import render_policy
 
     _check_dir_writable(pathlib.Path(out).resolve().parent, "output directory")
-    path = render_policy.render_trial(store, work_dir, trial_id, module, out, rollout_seed)
-    print(path)
+    episode = render_policy.render_trial(store, work_dir, trial_id, module, out, rollout_seed)
+    print(f"{out} ({len(episode.qpos)} frames; the episode "
+          f"{'succeeded' if episode.success[-1] > 0 else 'did not succeed'})")
 
 
 COMMANDS = {"run": run, "leaderboard": leaderboard, "scaling": scaling, "list": list_,

@@ -44,21 +44,18 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
     return cell, meta["seed"]
 
 
-def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_seed: int = 0):
+def trial_policy(store_path, work_dir, trial: str):
+    """(env, policy) of a trial: `policy(state) -> action`, the noise-free policy of its latest
+    checkpoint, acting on what its sensors report at that epoch (a perturbed trial's faulty
+    sensor included)."""
     cell, seed = cell_of_trial(store_path, trial)
     env = tasks.make(cell.task_id)
-    if not hasattr(env.config, "n_cubes"):
-        raise UserError(f"task {cell.task_id} has no scene to render (a stand-in task)")
-    if not 0 <= module < env.num_modules:
-        raise UserError(f"module must be in [0, {env.num_modules}), got {module}")
     agent = agents.get(cell.agent_name)
     trainer = train.make_train(env, cell.train, agent, cell.perturbation)
     directory = pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     like = jax.jit(jax.vmap(trainer.init))(seed_keys(cell.seeds))
     state, _ = checkpoint.restore(directory, like)
     learner = jax.tree.map(lambda x: x[cell.seeds.index(seed)], state.learner)
-    # The policy acts on what its sensors report at the checkpoint's epoch (a perturbed
-    # trial's faulty sensor included); the video shows the true scene.
     offset = trainer.obs_offset(state.epoch[cell.seeds.index(seed)])
 
     def policy(s):
@@ -66,7 +63,19 @@ def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_see
         obs = s.obs if offset is None else s.obs + offset
         return ddpg.policy(learner, agent.ddpg, obs, s.info["module"], goal)
 
+    return env, policy
+
+
+def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_seed: int = 0):
+    """Write a video of the trial's policy practising `module` to `out` (the true scene, while
+    the policy sees what its sensors report); returns the rendered `tasks.render.Episode`."""
     from curious_bench.tasks import render
 
-    render.record_episode(env, policy, jax.random.PRNGKey(rollout_seed), module, out)
-    return pathlib.Path(out)
+    cell, _ = cell_of_trial(store_path, trial)
+    if not hasattr(tasks.task_config(cell.task_id), "n_cubes"):
+        raise UserError(f"task {cell.task_id} has no scene to render (a stand-in task)")
+    n_modules = len(tasks.task_config(cell.task_id).modules)
+    if not 0 <= module < n_modules:
+        raise UserError(f"module must be in [0, {n_modules}), got {module}")
+    env, policy = trial_policy(store_path, work_dir, trial)
+    return render.record_episode(env, policy, jax.random.PRNGKey(rollout_seed), module, out)

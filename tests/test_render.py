@@ -74,3 +74,41 @@ def test_mp4_without_ffmpeg_says_what_to_install(tmp_path, monkeypatch):
 def test_mp4_refuses_odd_sizes_in_one_line(tmp_path):
     with pytest.raises(ValueError, match="even width and height, got 161x120"):
         render.save_video([np.zeros((H, W + 1, 3), np.uint8)], tmp_path / "odd.mp4")
+
+
+def _project(scene, point, width, height):
+    """Pixel (column, row) of a world point through the scene's OpenGL camera: a mono frame is
+    drawn from the average of the two eye cameras (`mjv_averageCamera`), a pinhole with its
+    frustum at the near plane (a zero frustum width means: from the aspect ratio)."""
+    import mujoco
+
+    cam = mujoco.mjv_averageCamera(scene.camera[0], scene.camera[1])
+    forward, up = np.asarray(cam.forward), np.asarray(cam.up)
+    right = np.cross(forward, up)
+    v = np.asarray(point) - np.asarray(cam.pos)
+    depth = v @ forward
+    x, y = (v @ right) * cam.frustum_near / depth, (v @ up) * cam.frustum_near / depth
+    half_height = (cam.frustum_top - cam.frustum_bottom) / 2
+    half_width = cam.frustum_width or half_height * width / height
+    column = (x - (cam.frustum_center - half_width)) / (2 * half_width) * width
+    row = (cam.frustum_top - y) / (cam.frustum_top - cam.frustum_bottom) * height
+    return np.array([column, row])
+
+
+@pytest.mark.parametrize("goal", [(0.0, 0.1, 0.6), (0.25, -0.15, 0.45), (0.12, 0.0, 0.47)])
+def test_the_goal_marker_is_drawn_where_the_camera_projects_the_goal(paper_env, goal):
+    # Known answer: the pixels the marker changes centre on the goal's projection through the
+    # camera the frame was rendered with (so a goal drawn at a wrong position, or a camera
+    # other than the one reported, fails).
+    q = np.array(paper_env.mj_model.qpos0)
+    with render.SceneRenderer(paper_env, W, H) as r:
+        plain = r.render(q)
+        marked = r.render(q, goal=np.array(goal), module=0)
+        expected = _project(r.renderer.scene, goal, W, H)
+    # Reach's marker is yellow: the pixels that turned yellower (the marker's shadow on the
+    # table only darkens), as (row, column)
+    d = marked.astype(int) - plain
+    changed = np.argwhere(d[..., 0] + d[..., 1] - 2 * d[..., 2] > 60)
+    assert 4 <= len(changed) < 0.05 * W * H  # a small disc, not the whole frame
+    centre = changed.mean(0)[::-1]  # (column, row)
+    assert np.abs(centre - expected).max() < 2.0, (centre, expected)

@@ -1,0 +1,54 @@
+"""`curious-bench render`: a trial's checkpoint -> a video of its policy. Known answer: the
+policy restored from `reach_run`'s checkpoint (Reach, eval success about 0.97+) reaches its
+goals, where an untrained learner of the same agent, from the same starts, does not."""
+
+import jax
+import numpy as np
+import pytest
+from PIL import Image
+
+from curious_bench import render_policy
+from curious_bench.baselines import agents, ddpg, train
+from curious_bench.errors import UserError
+from curious_bench.tasks import render
+
+ROLLOUT_SEEDS = tuple(range(8))
+
+
+def _final_success(env, policy, seeds):
+    """The active module's success at the last step of one episode per rollout seed."""
+    T = env.config.episode_length
+    return [float(render.rollout(env, policy, jax.random.PRNGKey(s), np.int32(0), T)
+                  ["success"][-1]) for s in seeds]
+
+
+def test_the_restored_policy_is_the_trained_one(reach_run):
+    store, work, result = reach_run
+    env, policy = render_policy.trial_policy(store, work, result.trial_ids[1])
+    agent = agents.get(result.cell.agent_name)
+    fresh = train.make_train(env, result.cell.train, agent).init(jax.random.PRNGKey(1)).learner
+
+    def untrained(s):
+        goal = fresh.layout.policy_goal(s.info["goals"], s.info["module"])
+        return ddpg.policy(fresh, agent.ddpg, s.obs, s.info["module"], goal)
+
+    trained = _final_success(env, policy, ROLLOUT_SEEDS)
+    # Measured at commit time: 8 of 8 trained, 0 of 8 untrained.
+    assert sum(trained) >= 6, trained  # of 8, at eval success ~0.98
+    assert sum(_final_success(env, untrained, ROLLOUT_SEEDS)) <= 2
+
+
+def test_render_writes_the_policy_episode(reach_run, tmp_path):
+    store, work, result = reach_run
+    ep = render_policy.render_trial(store, work, result.trial_ids[1], 0, tmp_path / "r.gif", 0)
+    assert len(ep.qpos) == 51 and (ep.module == 0).all()
+    with Image.open(tmp_path / "r.gif") as im:
+        assert im.n_frames >= 2 and im.size == (render.DEFAULT_WIDTH, render.DEFAULT_HEIGHT)
+
+
+def test_render_refuses_unknown_trials_and_modules(reach_run, tmp_path):
+    store, work, result = reach_run
+    with pytest.raises(UserError, match="no trial 'nope'"):
+        render_policy.render_trial(store, work, "nope", 0, tmp_path / "x.gif")
+    with pytest.raises(UserError, match=r"module must be in \[0, 1\), got 3"):
+        render_policy.render_trial(store, work, result.trial_ids[0], 3, tmp_path / "x.gif")
