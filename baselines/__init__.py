@@ -1,15 +1,19 @@
-"""The agents: a shared DDPG + M-UVFA + HER learner and its module selectors.
+"""The agents: M-UVFA + HER learners (DDPG, TD3) and module selectors.
 
   networks   M-UVFA input layout, actor/critic MLPs, running obs/goal normaliser
   replay     episode replay buffer (pytree) with in-jit HER "future" relabelling
-  ddpg       DDPG losses, update, Polyak targets, exploration
+  learners   the learner seam: init / act / explore / update / end_cycle, make_policy
+  ddpg       DDPG losses, update, Polyak targets, exploration (every agent's default learner)
+  td3        TD3: twin critics, target smoothing, delayed actor (the example of a new learner)
   selectors  module selectors as (init, probs, update, diagnostics) pure functions
   train      make_train(env, config, selector) -> train(key): the whole run as one XLA program
   standin    a cheap pure-JAX task with the real env's interface, for fast learner tests
   agents     frozen agent configs and their registry (curious, muvfa-random, ...)
-  example_competence   a fourth agent added from outside the core (README: "Adding an agent")
+  example_competence   an agent added from outside the core (README: "Adding an agent")
 """
 
 # Importing the package registers every shipped agent, so `agents.get(name)` sees them all.
-from . import agents, example_competence  # noqa: E402,F401
+from . import agents, example_competence, td3  # noqa: E402,F401
+
+agents.mark_shipped()
 

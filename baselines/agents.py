@@ -16,9 +16,11 @@ import os
 from typing import Literal
 
 from curious_bench.errors import UserError
+from curious_bench.identity import added_field, in_identity
 
-from . import ddpg
+from . import learners
 from . import selectors as sel
+from .ddpg import DDPG, DDPGConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,7 +31,8 @@ class Agent:
     self_eval_p: float = 0.0  # share of rollouts that are noise-free self-evaluations
     interest_replay: bool = False  # split minibatches over per-module "moved" buffers
     goal_layout: Literal["modular", "flat"] = "modular"
-    ddpg: ddpg.DDPGConfig = ddpg.DDPGConfig()
+    ddpg: DDPGConfig = DDPGConfig()  # the actor-critic hyperparameters, whatever the learner
+    learner: learners.LearnerConfig = added_field(DDPG())  # DDPG, TD3 (`td3.py`), ...
 
     def __post_init__(self):
         if not 0.0 <= self.self_eval_p < 1.0:
@@ -45,13 +48,24 @@ class Agent:
                              "layout (the flat layout has no module descriptor)")
 
     def to_dict(self) -> dict:
-        """JSON-ready, with the selector's kind spelled out (part of a trial's identity)."""
-        out = dataclasses.asdict(self)
+        """JSON-ready, with the selector's and learner's kinds spelled out (part of a trial's
+        identity; the learner only when it is not DDPG, so earlier trials keep their ids)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+               if in_identity(self, f)}
+        out = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
+               for k, v in out.items()}
         out["selector"] = {"kind": type(self.selector).__name__, **out["selector"]}
+        if "learner" in out:
+            out["learner"] = learners.to_dict(self.learner)
         return out
+
+    def learner_ops(self) -> learners.LearnerOps:
+        """The learner's functions under this agent's hyperparameters."""
+        return self.learner.build(self.ddpg)
 
 
 _AGENTS: dict[str, Agent] = {}
+SHIPPED: frozenset[str] = frozenset()  # set once the package's own agents are registered
 
 
 def register(agent: Agent, *, overwrite: bool = False) -> Agent:
@@ -92,6 +106,13 @@ def get(name: str) -> Agent:
     except KeyError:
         raise UserError(f"unknown agent {name!r}; registered agents: "
                          f"{', '.join(_AGENTS)}") from None
+
+
+def mark_shipped() -> None:
+    """Called by the package once it has registered its own agents: every agent registered
+    later (a plug-in, a script's own) is the user's (`protocol` runs those everywhere)."""
+    global SHIPPED
+    SHIPPED = frozenset(_AGENTS)
 
 
 def list_agents() -> list[str]:

@@ -1,5 +1,6 @@
 """DDPG as pure functions, with the Baselines HER hyperparameters (SPEC §2); inputs follow the
-learner's goal layout (M-UVFA or flat HER, `goal_layouts`).
+learner's goal layout (M-UVFA or flat HER, `goal_layouts`). `DDPG` (the last class here) is the
+default learner of every agent (`learners.py` is the seam; `td3.py` the second learner).
 
 Fetch episodes only truncate, so the critic always bootstraps (no terminal mask); its target is
 clipped to [-1/(1-γ), 0], the range of returns of a -1/0 reward.
@@ -15,13 +16,15 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from . import goal_layouts
+from . import goal_layouts, learners
 from . import networks as nets
 from .replay import Transitions
 
 
 @dataclasses.dataclass(frozen=True)
 class DDPGConfig:
+    """The actor-critic hyperparameters of an agent, shared by its learner (DDPG or TD3)."""
+
     gamma: float = 0.98  # 1 - 1/T at T = 50
     polyak: float = 0.95  # target <- polyak * target + (1 - polyak) * main, once per cycle
     actor_lr: float = 1e-3
@@ -52,6 +55,7 @@ class Learner:
     # program, not of the arrays a checkpoint stores.
     layout: goal_layouts.GoalLayout = struct.field(pytree_node=False,
                                                    default=goal_layouts.MODULAR)
+    action_size: int = struct.field(pytree_node=False, default=4)
 
 
 def _networks(config: DDPGConfig, action_size: int):
@@ -72,17 +76,12 @@ def init(key: jax.Array, obs_size: int, num_modules: int, action_size: int,
     actor = actor_net.init(actor_key, x)
     critic = critic_net.init(critic_key, x, jnp.zeros((1, action_size)))
     return Learner(actor, critic, actor, critic, actor_opt.init(actor), critic_opt.init(critic),
-                   nets.input_norm_init(obs_size, num_modules), layout)
-
-
-def action_size(learner: Learner, config: DDPGConfig) -> int:
-    """Read from the actor's output layer, so callers need not carry it around."""
-    return learner.actor["params"]["MLP_0"][f"Dense_{len(config.hidden)}"]["bias"].shape[-1]
+                   nets.input_norm_init(obs_size, num_modules), layout, action_size)
 
 
 def policy(learner: Learner, config: DDPGConfig, obs, module, goal) -> jax.Array:
     """Noise-free actions of the main actor (evaluation mode)."""
-    actor_net, _ = _networks(config, action_size(learner, config))
+    actor_net, _ = _networks(config, learner.action_size)
     return actor_net.apply(learner.actor, learner.layout.features(learner.norm, obs, module, goal))
 
 
@@ -147,3 +146,20 @@ def polyak_update(learner: Learner, config: DDPGConfig) -> Learner:
         return config.polyak * target + (1.0 - config.polyak) * main
     return learner.replace(target_actor=jax.tree.map(mix, learner.target_actor, learner.actor),
                            target_critic=jax.tree.map(mix, learner.target_critic, learner.critic))
+
+
+# ---- the learner seam --------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class DDPG:
+    """DDPG as a learner (`learners.LearnerOps`): one critic, both gradients at the current
+    parameters every update, Polyak targets once per cycle (Baselines HER)."""
+
+    def build(self, hp: DDPGConfig) -> learners.LearnerOps:
+        return learners.LearnerOps(
+            init=lambda key, obs_size, num_modules, action_size, layout: init(
+                key, obs_size, num_modules, action_size, hp, layout),
+            act=lambda learner, obs, module, goal: policy(learner, hp, obs, module, goal),
+            explore=lambda key, action: explore(key, action, hp),
+            update=lambda learner, batch, key: update(learner, hp, batch),
+            end_cycle=lambda learner: polyak_update(learner, hp))

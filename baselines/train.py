@@ -7,8 +7,10 @@
 built from nested `lax.scan`s: epochs -> cycles -> [collect n_envs episodes (each a noise-free
 self-evaluation with probability agent.self_eval_p, else an exploration rollout of a module from
 the selector), update the selector from the self-evaluations, store all episodes, update the
-normaliser, n_updates DDPG updates (split over module buffers with agent.interest_replay),
-Polyak] then a noise-free external evaluation, which never feeds the selector.
+normaliser, n_updates learner updates (split over module buffers with agent.interest_replay),
+the learner's end of cycle (Polyak targets)] then a noise-free external evaluation, which never
+feeds the selector. The learner (DDPG, TD3, ...) is reached only through its
+`learners.LearnerOps`.
 `jax.jit(jax.vmap(trainer))(keys)` runs several seeds in one compile. `records` holds one entry
 per epoch (leading axis n_epochs), among them the selector's `competence`, `lp` and
 `selector_probs` (each (N,) per epoch) and `self_eval_share`.
@@ -24,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from . import agents, ddpg, goal_layouts, replay
+from . import agents, goal_layouts, learners, replay
 from . import selectors as sel
 
 
@@ -80,14 +82,14 @@ class SensorPerturbation:
 
 @struct.dataclass
 class TrainState:
-    learner: ddpg.Learner
+    learner: Any  # the learner's state (`ddpg.Learner`, `td3.TD3State`, ...)
     buffer: replay.ReplayBuffer
     selector: Any
     key: jax.Array
     epoch: jax.Array  # () int32: epochs completed, so a resumed run counts env steps on
 
 
-def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
+def rollout(env, learner, ops: learners.LearnerOps, key: jax.Array,
             module: jax.Array, noisy, obs_offset: jax.Array | None = None
             ) -> tuple[replay.Episodes, jax.Array]:
     """One episode of `module`; returns it (no leading axis) and its final-step success.
@@ -96,14 +98,12 @@ def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
     reset_key, noise_key = jax.random.split(key)
     first = env.reset(reset_key, module)
     perceive = (lambda obs: obs) if obs_offset is None else (lambda obs: obs + obs_offset)
+    policy = ops.make_policy(learner)  # on the perceived obs, which the episode stores
 
     def step(state, step_key):
         info = state.info
         obs = perceive(state.obs)
-        goal = learner.layout.policy_goal(info["goals"], info["module"])  # flat HER: all goals
-        action = ddpg.policy(learner, cfg, obs, info["module"], goal)
-        if noisy is not False:
-            action = jnp.where(noisy, ddpg.explore(step_key, action, cfg), action)
+        action = policy(obs, info["module"], info["goals"], step_key, noisy)
         seen = (obs, info["outcomes"], info["gripper"], info["goals"])
         return env.step(state, action), (seen, action)
 
@@ -117,13 +117,13 @@ def rollout(env, learner: ddpg.Learner, cfg: ddpg.DDPGConfig, key: jax.Array,
     return episode, last.metrics["success"]
 
 
-def rollouts(env, learner, cfg, key, modules, noisy, obs_offset=None):
+def rollouts(env, learner, ops, key, modules, noisy, obs_offset=None):
     """`noisy`: a Python bool for all rollouts, or a (B,) bool array, one flag per rollout."""
     keys = jax.random.split(key, modules.shape[0])
     if isinstance(noisy, bool):
-        return jax.vmap(lambda k, m: rollout(env, learner, cfg, k, m, noisy, obs_offset))(
+        return jax.vmap(lambda k, m: rollout(env, learner, ops, k, m, noisy, obs_offset))(
             keys, modules)
-    return jax.vmap(lambda k, m, z: rollout(env, learner, cfg, k, m, z, obs_offset))(
+    return jax.vmap(lambda k, m, z: rollout(env, learner, ops, k, m, z, obs_offset))(
         keys, modules, noisy)
 
 
@@ -140,8 +140,8 @@ def plan_rollouts(selector: sel.ModuleSelector, selector_state, key: jax.Array, 
     return jnp.where(self_eval, uniform_modules, chosen).astype(jnp.int32), self_eval
 
 
-def update_normaliser(learner: ddpg.Learner, env, config: TrainConfig,
-                      episodes: replay.Episodes, key: jax.Array) -> ddpg.Learner:
+def update_normaliser(learner, env, config: TrainConfig, episodes: replay.Episodes,
+                      key: jax.Array):
     """As Baselines: statistics of HER-relabelled transitions drawn from the new episodes only."""
     n = episodes.module.shape[0]
     fresh = replay.ReplayBuffer(episodes, jnp.zeros((), jnp.int32), jnp.asarray(n, jnp.int32))
@@ -169,10 +169,12 @@ def interest_sampler(probs: jax.Array, batch_size: int) -> dict:
 
 
 def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key,
-          module_probs: jax.Array | None = None):
-    """n_updates DDPG steps on minibatches from the buffer, then one Polyak target update.
+          module_probs: jax.Array | None = None, ops: learners.LearnerOps | None = None):
+    """n_updates learner steps on minibatches from the buffer, then the learner's end of cycle
+    (one Polyak target update).
     With `agent.interest_replay`, minibatches are split over module buffers by `module_probs`
     (the selector's probabilities); otherwise each transition keeps its episode's module."""
+    ops = ops or agent.learner_ops()
     interest = {}
     if agent.interest_replay:
         interest = interest_sampler(module_probs, config.batch_size)
@@ -181,10 +183,10 @@ def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key,
     def one_update(learner, update_key):
         batch = learner.layout.sample(buffer, update_key, config.batch_size, env.compute_reward,
                                       relabel_p=replay.future_p(config.her_k), **interest)
-        return ddpg.update(learner, agent.ddpg, batch)
+        return ops.update(learner, batch, update_key)
 
     learner, metrics = jax.lax.scan(one_update, learner, jax.random.split(key, config.n_updates))
-    return ddpg.polyak_update(learner, agent.ddpg), jax.tree.map(jnp.mean, metrics)
+    return ops.end_cycle(learner), jax.tree.map(jnp.mean, metrics)
 
 
 def all_finite(tree) -> jax.Array:
@@ -200,14 +202,13 @@ def eval_modules(env, n_eval: int) -> np.ndarray:
     return achievable[np.arange(n_eval) % achievable.size].astype(np.int32)
 
 
-def evaluate(env, learner, config: TrainConfig, agent: agents.Agent, key,
+def evaluate(env, learner, config: TrainConfig, ops: learners.LearnerOps, key,
              obs_offset=None) -> dict:
     """Noise-free success per module (NaN where not evaluated) and its mean over achievable ones.
     These episodes are never stored. An episode for module i succeeds when module i's final-step
     constraint holds; a flat-HER policy is given all modules' goals (see `goal_layouts`)."""
     modules = jnp.asarray(eval_modules(env, config.n_eval))
-    _, success = rollouts(env, learner, agent.ddpg, key, modules, noisy=False,
-                          obs_offset=obs_offset)
+    _, success = rollouts(env, learner, ops, key, modules, noisy=False, obs_offset=obs_offset)
     one_hot = jax.nn.one_hot(modules, env.num_modules)
     count = one_hot.sum(0)
     per_module = jnp.where(count > 0, (one_hot * success[:, None]).sum(0) / count, jnp.nan)
@@ -221,6 +222,7 @@ class Trainer:
                  perturbation: SensorPerturbation | None = None):
         self.env, self.config, self.agent = env, config, agent
         self.selector = agent.selector.build()
+        self.learner = agent.learner_ops()
         self.perturbation = perturbation
         self._offset = None if perturbation is None else jnp.asarray(perturbation.obs_offset(env))
 
@@ -235,8 +237,8 @@ class Trainer:
     def init(self, key: jax.Array) -> TrainState:
         env, config, agent = self.env, self.config, self.agent
         learner_key, key = jax.random.split(key)
-        learner = ddpg.init(learner_key, env.observation_size, env.num_modules, env.action_size,
-                            agent.ddpg, goal_layouts.get(agent.goal_layout))
+        learner = self.learner.init(learner_key, env.observation_size, env.num_modules,
+                                    env.action_size, goal_layouts.get(agent.goal_layout))
         buffer = replay.init(config.buffer_episodes, env.config.episode_length,
                              env.observation_size, env.num_modules, env.action_size)
         return TrainState(learner, buffer, self.selector.init(env.num_modules), key,
@@ -247,14 +249,14 @@ class Trainer:
         key, module_key, collect_key, norm_key, learn_key = jax.random.split(state.key, 5)
         modules, self_eval = plan_rollouts(selector, state.selector, module_key, config.n_envs,
                                            agent.self_eval_p, env.num_modules)
-        episodes, success = rollouts(env, state.learner, agent.ddpg, collect_key, modules,
+        episodes, success = rollouts(env, state.learner, self.learner, collect_key, modules,
                                      noisy=~self_eval, obs_offset=self.obs_offset(state.epoch))
         # Self-evaluation episodes are stored and trained on too; only they feed competence.
         selector_state = selector.update(state.selector, modules, success, self_eval)
         buffer = replay.add(state.buffer, episodes)
         learner = update_normaliser(state.learner, env, config, episodes, norm_key)
         learner, metrics = learn(learner, buffer, env, config, agent, learn_key,
-                                 selector.probs(selector_state))
+                                 selector.probs(selector_state), self.learner)
         metrics["train_success"] = success.mean()
         metrics["self_eval_share"] = self_eval.mean()
         return state.replace(learner=learner, buffer=buffer, selector=selector_state,
@@ -266,7 +268,7 @@ class Trainer:
         records = jax.tree.map(jnp.mean, metrics)
         # Divergence: the run stores such a trial as failed at this epoch, not as a result.
         records["finite"] = all_finite(state.learner) & all_finite(metrics)
-        records.update(evaluate(self.env, state.learner, self.config, self.agent, eval_key,
+        records.update(evaluate(self.env, state.learner, self.config, self.learner, eval_key,
                                 self.obs_offset(state.epoch)))
         records["selector_probs"] = self.selector.probs(state.selector)
         records.update(self.selector.diagnostics(state.selector))  # competence, lp: (N,)

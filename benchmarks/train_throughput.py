@@ -73,7 +73,7 @@ def part_programs(trainer: tr.Trainer):
         def one_cycle(key, _):
             key, module_key, collect_key = jax.random.split(key, 3)
             modules = jax.random.randint(module_key, (config.n_envs,), 0, env.num_modules)
-            episodes, success = tr.rollouts(env, state.learner, agent.ddpg, collect_key,
+            episodes, success = tr.rollouts(env, state.learner, trainer.learner, collect_key,
                                             modules, noisy=True)
             return key, (episodes.obs.sum(), success.mean())
         return jax.lax.scan(one_cycle, state.key, None, config.cycles_per_epoch)[1]
@@ -82,12 +82,12 @@ def part_programs(trainer: tr.Trainer):
         probs = trainer.selector.probs(state.selector)
 
         def one_cycle(learner, key):
-            return tr.learn(learner, state.buffer, env, config, agent, key, probs)
+            return tr.learn(learner, state.buffer, env, config, agent, key, probs, trainer.learner)
         keys = jax.random.split(state.key, config.cycles_per_epoch)
         return jax.lax.scan(one_cycle, state.learner, keys)
 
     def evaluation(state: tr.TrainState):
-        return tr.evaluate(env, state.learner, config, agent, state.key)
+        return tr.evaluate(env, state.learner, config, trainer.learner, state.key)
 
     return {name: jax.jit(jax.vmap(fn)) for name, fn in
             (("physics", physics), ("updates", updates), ("eval", evaluation))}

@@ -85,10 +85,11 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
     checkpoint under WORK_DIR/checkpoints/.
 
     Args:
-        protocol: quick (the default benchmark: a CPU's half hour), smoke (CI, a minute) or
-            paper (SPEC budget).
+        protocol: quick (the default benchmark: about an hour of a 2-core CPU), smoke (CI, a
+            minute) or paper (SPEC budget).
         task: only these task ids (default: the protocol's).
-        agent: only these agents (default: the protocol's, i.e. every registered agent).
+        agent: only these agents, registered ones of any kind (default: the protocol's: every
+            registered agent, or for quick its four reference agents).
         seeds: explicit seeds (default: the protocol's).
         n_seeds: seeds 0..n-1 instead of the protocol's.
         store: the SQLite results store (created if missing; a foreign file is refused).

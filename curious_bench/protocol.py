@@ -116,15 +116,21 @@ class CellSpec:
         validate_cell(self)
 
 
+QUICK_AGENTS = ("curious", "muvfa-random", "her-flat", "inverse-competence")
+
+
 def _protocols() -> dict[str, Protocol]:
     # Resolved when asked, so late registrations count.
     every_agent = tuple(agent_registry.list_agents())
+    quick_agents = QUICK_AGENTS + tuple(a for a in every_agent if a not in agent_registry.SHIPPED)
     return {
         "smoke": Protocol("smoke", 1, "CI, about a minute: stand-in task, every agent, tiny budget",
                           (STANDIN_TASK,), every_agent, (0, 1), BUDGETS["smoke"]),
+        # The four reference agents and every user agent (plug-ins), so the default benchmark
+        # keeps its measured hour; other shipped agents (curious-td3) join with `--agent NAME`.
         "quick": Protocol("quick", 3, "a CPU user's hour: the 4-module task, and Reach among "
                           "15 distractors (16 modules), 5 seeds",
-                          (tasks.fetch_id("1A15D"), tasks.fetch_id("4M")), every_agent,
+                          (tasks.fetch_id("1A15D"), tasks.fetch_id("4M")), quick_agents,
                           tuple(range(5)), BUDGETS["quick"]),
         "paper": Protocol("paper", 3, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,

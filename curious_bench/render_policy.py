@@ -12,7 +12,7 @@ import pathlib
 import jax
 
 from curious_bench import tasks
-from curious_bench.baselines import agents, checkpoint, ddpg, train
+from curious_bench.baselines import agents, checkpoint, train
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
 from curious_bench.errors import UserError
 from curious_bench.protocol import CellSpec, cell_id
@@ -56,14 +56,9 @@ def trial_policy(store_path, work_dir, trial: str):
     like = jax.jit(jax.vmap(trainer.init))(seed_keys(cell.seeds))
     state, _ = checkpoint.restore(directory, like)
     learner = jax.tree.map(lambda x: x[cell.seeds.index(seed)], state.learner)
-    offset = trainer.obs_offset(state.epoch[cell.seeds.index(seed)])
-
-    def policy(s):
-        goal = learner.layout.policy_goal(s.info["goals"], s.info["module"])
-        obs = s.obs if offset is None else s.obs + offset
-        return ddpg.policy(learner, agent.ddpg, obs, s.info["module"], goal)
-
-    return env, policy
+    policy = trainer.learner.make_policy(
+        learner, trainer.obs_offset(state.epoch[cell.seeds.index(seed)]))
+    return env, lambda s: policy(s.obs, s.info["module"], s.info["goals"])
 
 
 def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_seed: int = 0):

@@ -17,6 +17,7 @@ from curious_bench.baselines import selectors as sel
 from curious_bench.baselines import train as tr
 
 SMALL = ddpg.DDPGConfig(hidden=(16, 16))  # end-to-end plumbing tests need no real learning
+SMALL_OPS = ddpg.DDPG().build(SMALL)
 
 
 @pytest.fixture(scope="module")
@@ -172,7 +173,7 @@ def test_minibatch_split_of_eps_mixture_sums_to_n():
 def test_interest_replay_samples_each_module_from_its_moved_episodes(env):
     learner = ddpg.init(jax.random.key(0), env.observation_size, env.num_modules,
                         env.action_size, SMALL)
-    episodes, _ = tr.rollouts(env, learner, SMALL, jax.random.key(1),
+    episodes, _ = tr.rollouts(env, learner, SMALL_OPS, jax.random.key(1),
                               jnp.array([0, 0, 1, 1, 2, 2]), noisy=True)
     buffer = replay.add(replay.init(8, 10, env.observation_size, env.num_modules), episodes)
     moved = np.asarray(buffer.episodes.moved[:6])
@@ -214,13 +215,14 @@ def test_self_eval_rollouts_are_noise_free(env):
                         env.action_size, SMALL)
     modules, key = jnp.array([0, 1, 2, 0]), jax.random.key(3)
     noisy = jnp.array([True, False, True, False])
-    run = jax.jit(lambda flags: tr.rollouts(env, learner, SMALL, key, modules, flags)[0].actions)
+    run = jax.jit(
+        lambda flags: tr.rollouts(env, learner, SMALL_OPS, key, modules, flags)[0].actions)
     mixed = np.asarray(run(noisy))  # one program for all three: bitwise comparable
     clean, explored = np.asarray(run(jnp.zeros(4, bool))), np.asarray(run(jnp.ones(4, bool)))
     np.testing.assert_array_equal(mixed[~np.asarray(noisy)], clean[[1, 3]])
     np.testing.assert_array_equal(mixed[np.asarray(noisy)], explored[[0, 2]])
     assert not np.allclose(clean[0], explored[0])
-    static_clean = tr.rollouts(env, learner, SMALL, key, modules, noisy=False)[0].actions
+    static_clean = tr.rollouts(env, learner, SMALL_OPS, key, modules, noisy=False)[0].actions
     np.testing.assert_allclose(clean, static_clean, atol=1e-5)  # as the external evaluation
 
 

@@ -309,8 +309,8 @@ def test_her_rewards_match_compute_reward_on_real_rollouts(env):
     @jax.jit
     def collect_and_sample(key):
         collect_key, sample_key = jax.random.split(key)
-        episodes, success = tr.rollouts(env, learner, probe, collect_key, modules,
-                                        noisy=True)
+        episodes, success = tr.rollouts(env, learner, ddpg.DDPG().build(probe), collect_key,
+                                        modules, noisy=True)
         buffer = replay.add(replay.init(16, horizon, env.observation_size, env.num_modules),
                             episodes)
         s = replay.sample(buffer, sample_key, 4096, env.compute_reward)
@@ -420,7 +420,8 @@ def test_evaluate_reports_achievable_modules_only(env):
     config = tr.TrainConfig(n_eval=6)
     agent = agents.Agent("probe", "probe-sized networks", ddpg=ddpg.DDPGConfig(hidden=PROBE_HIDDEN))
     learner = _probe_learner(agent.ddpg, env.observation_size, env.num_modules)
-    records = jax.jit(lambda k: tr.evaluate(env, learner, config, agent, k))(jax.random.key(0))
+    ops = agent.learner_ops()
+    records = jax.jit(lambda k: tr.evaluate(env, learner, config, ops, k))(jax.random.key(0))
     per_module = np.asarray(records["eval_success"])
     assert np.all(np.isfinite(per_module[:2])) and np.isnan(per_module[2])  # distractor skipped
     assert float(records["eval_success_mean"]) == pytest.approx(per_module[:2].mean())

@@ -9,15 +9,19 @@ from curious_bench import protocol as proto
 from curious_bench.baselines import agents
 
 
-def test_every_protocol_runs_every_registered_agent(monkeypatch):
+def test_every_protocol_runs_every_user_agent(monkeypatch):
     # A late registration (an agent of the user's own, imported before the run) joins every
-    # protocol; monkeypatch unregisters it afterwards.
+    # protocol; monkeypatch unregisters it afterwards. Quick runs the four reference agents
+    # (its measured hour) and the user's; the others run every registered agent.
     extra = dataclasses.replace(agents.get("curious"), name="test-late-agent")
     monkeypatch.setitem(agents._AGENTS, extra.name, extra)
+    assert "curious-td3" in agents.SHIPPED and extra.name not in agents.SHIPPED
     for name in proto.list_protocols():
         p = proto.get_protocol(name)
         assert "test-late-agent" in p.agents
-        assert set(p.agents) == set(agents.list_agents())
+        expected = ({*proto.QUICK_AGENTS, extra.name} if name == "quick"
+                    else set(agents.list_agents()))
+        assert set(p.agents) == expected
         assert len(p.cells()) == len(p.tasks) * len(p.agents)
         assert {c.agent_name for c in p.cells()} == set(p.agents)
 

@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 from curious_bench import render_policy
-from curious_bench.baselines import agents, ddpg, train
+from curious_bench.baselines import agents, train
 from curious_bench.errors import UserError
 from curious_bench.tasks import render
 
@@ -27,10 +27,10 @@ def test_the_restored_policy_is_the_trained_one(reach_run):
     env, policy = render_policy.trial_policy(store, work, result.trial_ids[1])
     agent = agents.get(result.cell.agent_name)
     fresh = train.make_train(env, result.cell.train, agent).init(jax.random.PRNGKey(1)).learner
+    fresh_policy = agent.learner_ops().make_policy(fresh)
 
     def untrained(s):
-        goal = fresh.layout.policy_goal(s.info["goals"], s.info["module"])
-        return ddpg.policy(fresh, agent.ddpg, s.obs, s.info["module"], goal)
+        return fresh_policy(s.obs, s.info["module"], s.info["goals"])
 
     trained = _final_success(env, policy, ROLLOUT_SEEDS)
     # Measured at commit time: 8 of 8 trained, 0 of 8 untrained.
