@@ -31,7 +31,7 @@ import jax.numpy as jnp
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import train_throughput  # noqa: E402  (the training measurement, shared)
 
-from curious_bench import runner, tasks  # noqa: E402
+from curious_bench import provenance, tasks  # noqa: E402
 from curious_bench.protocol import BUDGETS  # noqa: E402
 
 PAPER = BUDGETS["paper"]
@@ -107,13 +107,13 @@ def main(argv=None) -> dict:
     for n_seeds in args.seeds:
         result = train_throughput.measure(args, n_seeds)
         result["paper_cell_hours"] = paper_cell_hours(result, args.n_eval, args.cycles)
-        result["peak_memory_bytes"] = runner.peak_memory()
+        result["peak_memory_bytes"] = provenance.peak_memory()
         record["train"].append(result)
         print(f"train {n_seeds} seed(s) at batch {args.batch_size}: "
               f"{result['env_steps_per_s']:,.0f} env steps/s, compile {result['compile_s']:.0f} s,"
               f" paper cell ~{result['paper_cell_hours']:.1f} h", flush=True)
         write(record, args.out)
-    record["peak_memory_bytes"] = runner.peak_memory()
+    record["peak_memory_bytes"] = provenance.peak_memory()
     write(record, args.out)
     return record
 

@@ -31,7 +31,7 @@ import time
 import jax
 import numpy as np
 
-from curious_bench import cli, runner, tasks
+from curious_bench import provenance, runtime, tasks
 from curious_bench.baselines import agents
 from curious_bench.baselines import checkpoint as ckpt
 from curious_bench.baselines import train as tr
@@ -96,14 +96,14 @@ def identity(args) -> dict:
 def fresh_record(args, task, config) -> dict:
     return {"command": "python " + " ".join(["benchmarks/learnability.py", *sys.argv[1:]]),
             "identity": identity(args), "task": repr(task), "train_config": repr(config),
-            "physics": dataclasses.asdict(task.physics), "device": runner.device_description(),
-            "versions": runner.library_versions(), "sessions": [],
+            "physics": dataclasses.asdict(task.physics), "device": provenance.device_description(),
+            "versions": provenance.library_versions(), "sessions": [],
             "env_steps": [], "updates": [], "success": [], "wall_s": []}
 
 
 def main(argv=None) -> None:
     args = parse(argv)
-    cli.enable_compile_cache()
+    runtime.enable_compile_cache()
     task = task_for(args.module, args.table_goal_p)
     config = tr.TrainConfig(n_envs=args.n_envs, n_epochs=args.epochs,
                             cycles_per_epoch=args.cycles, n_updates=args.updates,
@@ -127,7 +127,7 @@ def main(argv=None) -> None:
         print(f"resumed from epoch {len(record['env_steps'])} in {args.work_dir}", flush=True)
     done = len(record["env_steps"])
     session = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-               "device": runner.device_description(), "versions": runner.library_versions(),
+               "device": provenance.device_description(), "versions": provenance.library_versions(),
                "from_epoch": done}
     start = time.perf_counter()
     epoch = jax.jit(jax.vmap(lambda s: trainer.run(s, 1))).lower(state).compile()

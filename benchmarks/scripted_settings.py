@@ -18,7 +18,7 @@ import pathlib
 import jax
 import numpy as np
 
-from curious_bench import runner, tasks
+from curious_bench import provenance, tasks
 from curious_bench.tasks import scene, scripted
 
 
@@ -79,8 +79,8 @@ def main() -> None:
     config = dataclasses.replace(tasks.paper_task(0), physics=physics)
     result = success_per_module(config, args.episodes, args.seed)
     record = {"physics": dataclasses.asdict(physics), "episodes": args.episodes,
-              "seed": args.seed, **result, "device": runner.device_description(),
-              "versions": runner.library_versions(), "date": datetime.date.today().isoformat()}
+              "seed": args.seed, **result, "device": provenance.device_description(),
+              "versions": provenance.library_versions(), "date": datetime.date.today().isoformat()}
     print(json.dumps(record))
     if args.out is not None:
         with args.out.open("a") as f:

@@ -32,7 +32,7 @@ import time
 
 import jax
 
-from curious_bench import runner, tasks
+from curious_bench import provenance, tasks
 from curious_bench.baselines import agents
 from curious_bench.baselines import train as tr
 
@@ -125,9 +125,9 @@ def measure(args, n_seeds: int) -> dict:
 def environment() -> dict:
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "device": runner.device_description(),
+        "device": provenance.device_description(),
         "cpu_cores": len(os.sched_getaffinity(0)),
-        "versions": runner.library_versions(),
+        "versions": provenance.library_versions(),
     }
 
 

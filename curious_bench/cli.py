@@ -7,30 +7,19 @@ Every bad input (a `curious_bench.errors.UserError`) exits with status 2 and one
 from __future__ import annotations
 
 import dataclasses
-import os
 import pathlib
 import sys
 from typing import Literal
 
 from curious_bench.errors import UserError
+from curious_bench.runtime import enable_compile_cache
 
 DEFAULT_STORE = "results/results.sqlite"
 DEFAULT_WORK_DIR = "results"
-JAX_CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"
 
 
 class CliError(UserError):
     """A bad input: reported as one line, exit status 2."""
-
-
-def enable_compile_cache() -> None:
-    """JAX's persistent compilation cache (as tests/conftest.py): reruns skip most compiles."""
-    import jax
-
-    cache = os.environ.get(JAX_CACHE_ENV, str(pathlib.Path.home() / ".cache" / "curious_bench"
-                                              / "jax"))
-    jax.config.update("jax_compilation_cache_dir", cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def _check_dir_writable(path: pathlib.Path, what: str) -> None:

@@ -34,9 +34,10 @@ from typing import Any, Callable, Iterable, Iterator
 
 from curious_bench.baselines.agents import PLUGIN_ENV
 from curious_bench.errors import UserError
+from curious_bench.runtime import JAX_CACHE_ENV
 
 INSTALL_HINT = "the Ray executor needs Ray: pip install 'curious-bench[ray]'"
-CACHE_ENV = "CURIOUS_BENCH_JAX_CACHE"  # forwarded to workers (see cli.enable_compile_cache)
+CACHE_ENV = JAX_CACHE_ENV  # forwarded to workers (runtime.enable_compile_cache reads it)
 # Forwarded from the driver's environment: the compile cache, and agent modules to import (a
 # worker must register the same plugin agents as the driver to build the cells it gets).
 FORWARDED_ENV = (CACHE_ENV, PLUGIN_ENV)
@@ -62,7 +63,7 @@ class NotRetried:
 def call_in_worker(fn: Callable[[Any], Any], item: Any) -> Any:
     """What each Ray task runs: enable JAX's persistent compile cache (as the CLI does, so a
     node compiles each cell's program once, not once per retry or rerun), then `fn(item)`."""
-    from curious_bench.cli import enable_compile_cache
+    from curious_bench.runtime import enable_compile_cache
 
     enable_compile_cache()
     try:

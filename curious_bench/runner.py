@@ -15,11 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import importlib.metadata
 import os
 import pathlib
-import platform
-import resource
 import shutil
 import sys
 import time
@@ -44,13 +41,12 @@ from curious_bench.baselines import agents, train
 from curious_bench.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
 from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
+from curious_bench.provenance import device_description, library_versions, peak_memory
 from curious_bench.store import Store, scalars_json, to_json
 
 DEFAULT_CHUNK_EPOCHS = 1
 KEEP_CHECKPOINTS = 2  # while training: the newest, and one to fall back on if it is unreadable
 HISTORY_FILE = "records.npz"  # records of the epochs done so far, next to the checkpoints
-LIBRARIES = ("curious-bench", "jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "flax", "optax",
-             "orbax-checkpoint", "numpy")
 # Per-module records (N,) per epoch that have their own store columns; other scalars go to JSON.
 MODULE_RECORDS = {"eval_success": "success_json", "competence": "competence_json",
                   "lp": "lp_json", "selector_probs": "probs_json"}
@@ -86,43 +82,6 @@ def failed_epochs(records: dict[str, np.ndarray]) -> tuple[int | None, ...]:
     epochs = np.asarray(records["epoch"])
     return tuple(int(epochs[i, np.argmin(row)]) if not row.all() else None
                  for i, row in enumerate(finite))
-
-
-def library_versions() -> dict[str, str]:
-    out = {}
-    for name in LIBRARIES:
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
-
-
-def device_description() -> str:
-    """E.g. '1 x cpu:cpu (AMD EPYC 7B13, 2 cores)' or '1 x gpu:NVIDIA H100 80GB HBM3'."""
-    devices = jax.devices()
-    text = f"{len(devices)} x {devices[0].platform}:{devices[0].device_kind}"
-    if devices[0].platform == "cpu":
-        text += f" ({_cpu_model()}, {len(os.sched_getaffinity(0))} cores)"
-    return text
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def peak_memory() -> int | None:
-    stats = jax.devices()[0].memory_stats() or {}
-    if "peak_bytes_in_use" in stats:
-        return int(stats["peak_bytes_in_use"])
-    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024  # Linux: KiB
 
 
 def seed_keys(seeds: tuple[int, ...]) -> jax.Array:

@@ -266,6 +266,11 @@ class Store:
             values = [json.loads(r[field]) if r[field] else None for r in rows]
             if values and all(v is not None for v in values):
                 out[key] = np.asarray(values, float)  # JSON null -> NaN
+        # The other per-epoch scalars (losses, Q, train success, ...) under their own names
+        metrics = [json.loads(r["metrics_json"]) if r["metrics_json"] else {} for r in rows]
+        for name in dict.fromkeys(k for m in metrics for k in m):
+            if name not in out:
+                out[name] = np.asarray([m.get(name) for m in metrics], float)  # None -> NaN
         return out
 
 

@@ -3,7 +3,7 @@ persistent compilation cache is on, so a second run of the suite skips most comp
 
 import pytest
 
-from curious_bench.cli import enable_compile_cache
+from curious_bench.runtime import enable_compile_cache
 
 enable_compile_cache()  # ~/.cache/curious_bench/jax or $CURIOUS_BENCH_JAX_CACHE, as the CLI
 

@@ -141,3 +141,14 @@ def test_scalars_json_writes_nan_as_null():
     text = st.scalars_json({"a": 1.5, "b": float("nan"), "c": float("inf")})
     assert json.loads(text, parse_constant=lambda c: pytest.fail(f"invalid JSON {c}")) == \
         {"a": 1.5, "b": None, "c": None}
+
+
+def test_other_scalars_are_read_back_under_their_names(tmp_path):
+    trial, epochs = _rows(epochs=2)
+    epochs[0]["metrics_json"] = st.scalars_json({"critic_loss": 0.5, "q_mean": float("nan")})
+    epochs[1]["metrics_json"] = st.scalars_json({"critic_loss": 0.25})
+    with st.Store(tmp_path / "r.sqlite") as s:
+        s.write_results([trial], epochs)
+        (t,) = s.trials()
+    np.testing.assert_array_equal(t.epochs["critic_loss"], [0.5, 0.25])
+    assert np.isnan(t.epochs["q_mean"]).all()  # NaN when written, missing in epoch 2
