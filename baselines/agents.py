@@ -17,6 +17,7 @@ from typing import Literal
 
 from curious_bench.errors import UserError
 from curious_bench.identity import added_field, in_identity
+from curious_bench.registry import Registry
 
 from . import learners
 from . import selectors as sel
@@ -64,15 +65,12 @@ class Agent:
         return self.learner.build(self.ddpg)
 
 
-_AGENTS: dict[str, Agent] = {}
+_AGENTS: Registry[Agent] = Registry("agent")
 SHIPPED: frozenset[str] = frozenset()  # set once the package's own agents are registered
 
 
 def register(agent: Agent, *, overwrite: bool = False) -> Agent:
-    if agent.name in _AGENTS and not overwrite and _AGENTS[agent.name] != agent:
-        raise ValueError(f"agent {agent.name!r} is already registered")
-    _AGENTS[agent.name] = agent
-    return agent
+    return _AGENTS.register(agent.name, agent, overwrite=overwrite)
 
 
 PLUGIN_GROUP = "curious_bench.agents"  # entry-point group of agents from other packages
@@ -101,11 +99,7 @@ def load_plugins() -> None:
 
 def get(name: str) -> Agent:
     load_plugins()
-    try:
-        return _AGENTS[name]
-    except KeyError:
-        raise UserError(f"unknown agent {name!r}; registered agents: "
-                         f"{', '.join(_AGENTS)}") from None
+    return _AGENTS.get(name)
 
 
 def mark_shipped() -> None:
@@ -117,7 +111,7 @@ def mark_shipped() -> None:
 
 def list_agents() -> list[str]:
     load_plugins()
-    return list(_AGENTS)
+    return _AGENTS.names()
 
 
 CURIOUS = register(Agent(

@@ -29,6 +29,8 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from curious_bench.registry import lookup
+
 from . import networks as nets
 from . import replay
 
@@ -124,7 +126,4 @@ _LAYOUTS = {layout.name: layout for layout in (MODULAR, FLAT)}
 
 
 def get(name: str) -> GoalLayout:
-    try:
-        return _LAYOUTS[name]
-    except KeyError:
-        raise ValueError(f"unknown goal layout {name!r}; known: {', '.join(_LAYOUTS)}") from None
+    return lookup("goal layout", name, _LAYOUTS)

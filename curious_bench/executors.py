@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Protocol
 
 from curious_bench.errors import UserError
+from curious_bench.registry import lookup
 
 
 class Executor(Protocol):
@@ -31,17 +32,21 @@ class LocalExecutor:
             yield fn(item)
 
 
-EXECUTORS = ("local", "ray")
+def _local(address: str | None) -> Executor:
+    if address is not None:
+        raise UserError("--address is only for --executor ray")
+    return LocalExecutor()
+
+
+def _ray(address: str | None) -> Executor:
+    from curious_bench.ray_executor import RayExecutor  # lazy: ray is an optional extra
+
+    return RayExecutor(address)
+
+
+EXECUTORS = {"local": _local, "ray": _ray}
 
 
 def get_executor(name: str = "local", address: str | None = None) -> Executor:
     """"local" or "ray" (`address`: the Ray cluster's address, passed to `RayExecutor`)."""
-    if name == "local":
-        if address is not None:
-            raise UserError("--address is only for --executor ray")
-        return LocalExecutor()
-    if name == "ray":
-        from curious_bench.ray_executor import RayExecutor  # lazy: ray is an optional extra
-
-        return RayExecutor(address)
-    raise UserError(f"unknown executor {name!r}; executors: {', '.join(EXECUTORS)}")
+    return lookup("executor", name, EXECUTORS)(address)

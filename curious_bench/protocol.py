@@ -22,6 +22,7 @@ from curious_bench import identity, tasks
 from curious_bench.baselines import agents as agent_registry
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
 from curious_bench.errors import UserError
+from curious_bench.registry import lookup
 
 STANDIN_TASK = "PointPush-Standin-v1"
 
@@ -151,17 +152,12 @@ def list_protocols() -> list[str]:
 
 
 def get_protocol(name: str) -> Protocol:
-    protocols = _protocols()
-    if name not in protocols:
-        raise UserError(f"unknown protocol {name!r}; protocols: {', '.join(protocols)}")
-    return protocols[name]
+    return lookup("protocol", name, _protocols())
 
 
 def validate_cell(cell: CellSpec) -> None:
     """Clear one-line errors for what would otherwise fail deep inside a compile."""
-    if cell.task_id not in tasks.list_tasks():
-        raise UserError(f"unknown task {cell.task_id!r}; registered tasks: "
-                         f"{', '.join(tasks.list_tasks())}")
+    tasks.task_config(cell.task_id)  # a UserError naming the registered tasks
     agent_registry.get(cell.agent_name)  # raises ValueError naming the registered agents
     if not cell.seeds:
         raise UserError("a cell needs at least one seed (got zero seeds)")

@@ -34,8 +34,8 @@ import numpy as np
 
 from curious_bench import stats
 from curious_bench.baselines.train import TrainConfig
-from curious_bench.errors import UserError
 from curious_bench.protocol import BUDGETS, CellSpec
+from curious_bench.registry import lookup
 from curious_bench.store import Store, Trial
 from curious_bench.tasks import fetch_id
 
@@ -116,10 +116,7 @@ def list_studies() -> list[str]:
 
 
 def get_study(name: str) -> Study:
-    studies = _studies()
-    if name not in studies:
-        raise UserError(f"unknown scaling study {name!r}; studies: {', '.join(studies)}")
-    return studies[name]
+    return lookup("scaling study", name, _studies())
 
 
 def run(study: Study, store: Store, work_dir: str, executor=None, **kwargs):

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Callable
 
+from curious_bench.registry import lookup
+
 from .config import TaskConfig, achievable_task, paper_task
 from .fetch_arm import ModularFetchArm
 from .modules import Kind, Module
@@ -71,11 +73,7 @@ def list_tasks() -> list[str]:
 
 
 def task_config(task_id: str) -> TaskConfig | StandinConfig:
-    try:
-        return TASKS[task_id]()
-    except KeyError:
-        raise KeyError(f"unknown task {task_id!r}; registered tasks: "
-                       f"{', '.join(list_tasks())}") from None
+    return lookup("task", task_id, TASKS)()
 
 
 def make(task_id: str | TaskConfig | StandinConfig) -> ModularFetchArm | PointPushStandin:

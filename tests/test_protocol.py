@@ -14,7 +14,7 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
     # protocol; monkeypatch unregisters it afterwards. Quick runs the four reference agents
     # (its measured hour) and the user's; the others run every registered agent.
     extra = dataclasses.replace(agents.get("curious"), name="test-late-agent")
-    monkeypatch.setitem(agents._AGENTS, extra.name, extra)
+    monkeypatch.setattr(agents._AGENTS, "_items", {**agents._AGENTS._items, extra.name: extra})
     assert "curious-td3" in agents.SHIPPED and extra.name not in agents.SHIPPED
     for name in proto.list_protocols():
         p = proto.get_protocol(name)

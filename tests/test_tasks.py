@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from curious_bench import tasks
+from curious_bench.errors import UserError
 from curious_bench.tasks import modules as mod
 from curious_bench.tasks import scene, scripted
 from curious_bench.tasks.wrappers import EpisodeResetWrapper
@@ -53,7 +54,8 @@ def test_impossible_physics_settings_raise_value_error():
 
 
 def test_unknown_task_lists_what_exists():
-    with pytest.raises(KeyError, match="ModularFetch-4M-v2"):
+    with pytest.raises(UserError,
+                       match="unknown task 'ModularFetch-99M-v2'; known: .*ModularFetch-4M-v2"):
         tasks.make("ModularFetch-99M-v2")
 
 
