@@ -33,7 +33,7 @@ from curious_bench.store import Store, Trial
 
 DEFAULT_OUT = "leaderboard"
 DEFAULT_BASELINE = "muvfa-random"
-NO_BASELINE = "no baseline"
+NO_BASELINE = stats.NO_BASELINE
 
 
 class Key(NamedTuple):
@@ -111,10 +111,8 @@ def _auc(t: Trial) -> float:
 def competence_times(trials: list[Trial], threshold: float) -> dict[str, stats.Censored]:
     """Per achievable module: its time to `threshold` over the seeds, (seeds,) arrays each."""
     first = trials[0]
-    per_seed = [stats.time_to_competence(t.epochs["success"], t.epochs["env_steps"], threshold)
-                for t in trials]
-    return {first.module_names[m]: stats.Censored(np.array([c.steps[m] for c in per_seed]),
-                                                   np.array([c.censored[m] for c in per_seed]))
+    return {first.module_names[m]: stats.seeds_time_to_competence(trials, first.module_names[m],
+                                                                   threshold)
             for m in np.flatnonzero(first.achievable)}
 
 
@@ -149,16 +147,15 @@ def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str)
             row.final_mark = row.auc_mark = NO_BASELINE
         else:
             mine = groups[key]
-            row.final_mark = stats.significance([_final(t) for t in mine],
-                                                [_final(t) for t in base])
-            row.auc_mark = stats.significance([_auc(t) for t in mine], [_auc(t) for t in base])
+            row.final_mark = stats.mark([_final(t) for t in mine], [_final(t) for t in base])
+            row.auc_mark = stats.mark([_auc(t) for t in mine], [_auc(t) for t in base])
             for threshold in stats.COMPETENCE_THRESHOLDS:
                 theirs = competence_times(base, threshold)
                 for name, c in competence_times(mine, threshold).items():
                     if name in theirs and (name, threshold) in row.times:
                         median, censored, _ = row.times[name, threshold]
-                        row.times[name, threshold] = (median, censored, stats.time_significance(
-                            *c, *theirs[name]))
+                        row.times[name, threshold] = (median, censored,
+                                                      stats.time_mark(c, theirs[name]))
 
 
 def failed_row(key: Key, failed: list[Trial]) -> Row:

@@ -148,45 +148,13 @@ def final_and_auc(trials: list[Trial]) -> tuple[np.ndarray, np.ndarray]:
                         for t in trials]))
 
 
-def competence_time(trials: list[Trial], module: str, threshold: float) -> stats.Censored:
-    """Per seed: env steps until `module`'s eval success first reached `threshold` (censored
-    at the budget); NaN for a trial whose task has no such module."""
-    steps, censored = [], []
-    for t in trials:
-        if module not in t.module_names:
-            steps.append(np.nan)
-            censored.append(False)
-            continue
-        m = t.module_names.index(module)
-        c = stats.time_to_competence(t.epochs["success"][:, [m]], t.epochs["env_steps"],
-                                     threshold)
-        steps.append(float(c.steps[0]))
-        censored.append(bool(c.censored[0]))
-    return stats.Censored(np.asarray(steps), np.asarray(censored))
-
-
 def _time_entry(mine: stats.Censored, base: stats.Censored | None, is_base: bool) -> dict:
     median, censored = stats.median_time(*mine)
-    if is_base:
-        mark = ""
-    elif base is None or not np.isfinite(base.steps).any():
-        mark = NO_BASELINE
-    elif not np.isfinite(mine.steps).any():
-        mark = stats.NOT_TESTABLE
-    else:
-        mark = stats.time_significance(*mine, *base)
-    return dict(median=median, censored=censored, mark=mark)
+    return dict(median=median, censored=censored,
+                mark="" if is_base else stats.time_mark(mine, base))
 
 
-NO_BASELINE = "no baseline"  # the mark when the baseline agent has no finished trials here
-
-
-def _mark(x: np.ndarray, baseline: np.ndarray | None) -> str:
-    if baseline is None or not np.isfinite(baseline).any():
-        return NO_BASELINE
-    if not np.isfinite(x).any():
-        return stats.NOT_TESTABLE
-    return stats.significance(x, baseline)
+NO_BASELINE = stats.NO_BASELINE
 
 
 def _failed_row(point, agent: str, n_failed: int) -> dict:
@@ -207,8 +175,9 @@ def result_rows(study: Study, trials: list[Trial], failed: list[Trial] = ()) -> 
         base = groups.get((p.task_id, study.baseline))
         base_final, base_auc = final_and_auc(base) if base else (None, None)
         module = study.competence_module
-        base_times = {h: competence_time(base, module, h) for h in stats.COMPETENCE_THRESHOLDS
-                      } if base else {}
+        times = stats.seeds_time_to_competence
+        base_times = ({h: times(base, module, h) for h in stats.COMPETENCE_THRESHOLDS}
+                      if base else {})
         for agent in study.agents:
             n_failed = len(failed_groups.get((p.task_id, agent), []))
             if (p.task_id, agent) not in groups:
@@ -221,11 +190,11 @@ def result_rows(study: Study, trials: list[Trial], failed: list[Trial] = ()) -> 
             row = dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
                        seeds=final.size, failed=n_failed, final=float(fm),
                        final_ci=float(fh),
-                       final_mark="" if is_base else _mark(final, base_final),
+                       final_mark="" if is_base else stats.mark(final, base_final),
                        auc=float(am), auc_ci=float(ah),
-                       auc_mark="" if is_base else _mark(area, base_auc))
+                       auc_mark="" if is_base else stats.mark(area, base_auc))
             for h in stats.COMPETENCE_THRESHOLDS:
-                entry = _time_entry(competence_time(groups[(p.task_id, agent)], module, h),
+                entry = _time_entry(times(groups[(p.task_id, agent)], module, h),
                                     base_times.get(h), is_base)
                 row.update({f"t{round(100 * h)}{k if k == '' else '_' + k}": v
                             for k, v in (("", entry["median"]), ("censored", entry["censored"]),

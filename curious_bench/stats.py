@@ -101,6 +101,28 @@ def significance(x, baseline, alpha: float = ALPHA) -> str:
     return ""
 
 
+NO_BASELINE = "no baseline"  # the mark when the baseline agent has no (finite) values there
+
+
+def mark(x, baseline) -> str:
+    """`significance`, guarded: NO_BASELINE when the baseline has no finite value (or is None),
+    NOT_TESTABLE when `x` has none. The one mark of the leaderboard and the scaling tables."""
+    if baseline is None or not np.isfinite(np.asarray(baseline, float)).any():
+        return NO_BASELINE
+    if not np.isfinite(np.asarray(x, float)).any():
+        return NOT_TESTABLE
+    return significance(x, baseline)
+
+
+def time_mark(mine: "Censored", base: "Censored | None") -> str:
+    """`time_significance` (lower is better), guarded as `mark`."""
+    if base is None or not np.isfinite(base.steps).any():
+        return NO_BASELINE
+    if not np.isfinite(mine.steps).any():
+        return NOT_TESTABLE
+    return time_significance(*mine, *base)
+
+
 def iqm(x) -> float:
     """Interquartile mean: the mean of the middle 50 % (scipy's 25 % trimmed mean)."""
     return float(stats.trim_mean(_sample(x, "x"), 0.25))
@@ -165,6 +187,23 @@ def time_to_competence(success, env_steps, threshold: float) -> Censored:
     steps = np.where(hit, env_steps[first], env_steps[-1])
     steps = np.where(np.isfinite(success).any(axis=0), steps, np.nan)
     return Censored(steps, ~hit & np.isfinite(steps))
+
+
+def seeds_time_to_competence(trials, module: str, threshold: float) -> Censored:
+    """Per trial (seed): env steps until `module`'s eval success first reached `threshold`,
+    censored at its budget; NaN for a trial whose task has no such module. `trials` are
+    `store.Trial`s (anything with `module_names` and `epochs["success"]`, `["env_steps"]`)."""
+    steps, censored = [], []
+    for t in trials:
+        if module not in t.module_names:
+            steps.append(np.nan)
+            censored.append(False)
+            continue
+        m = t.module_names.index(module)
+        c = time_to_competence(t.epochs["success"][:, [m]], t.epochs["env_steps"], threshold)
+        steps.append(float(c.steps[0]))
+        censored.append(bool(c.censored[0]))
+    return Censored(np.asarray(steps), np.asarray(censored))
 
 
 def censored_ranks(steps, censored) -> np.ndarray:

@@ -185,3 +185,15 @@ def test_mann_whitney_is_exact_under_ties():
     never = np.full(5, 1001.0)
     assert stats.mann_whitney(-fast, -never).pvalue == pytest.approx(6 / 252)
     assert stats.significance(-fast, -never) == ""
+
+
+def test_the_shared_mark_guards_missing_values():
+    five, nan = np.arange(5.0), np.full(5, np.nan)
+    assert stats.mark(five + 10, five) == "▲" and stats.mark(five, five + 10) == "▼"
+    assert stats.mark(five, None) == stats.mark(five, nan) == stats.NO_BASELINE
+    assert stats.mark(nan, five) == stats.NOT_TESTABLE
+    steps = stats.Censored(five * 100, np.zeros(5, bool))
+    assert stats.time_mark(steps, None) == stats.NO_BASELINE
+    assert stats.time_mark(stats.Censored(nan, np.zeros(5, bool)), steps) == stats.NOT_TESTABLE
+    later = stats.Censored(five * 100 + 1000, np.zeros(5, bool))
+    assert stats.time_mark(steps, later) == "▲"  # earlier is better
