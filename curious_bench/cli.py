@@ -64,6 +64,7 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
         agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
         n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
         executor: Literal["local", "ray"] = "local", address: str | None = None,
+        max_retries: int = 2, num_cpus: float = 1, num_gpus: float = 0,
         chunk_epochs: int | None = None, n_epochs: int | None = None,
         cycles_per_epoch: int | None = None, n_updates: int | None = None,
         n_envs: int | None = None, batch_size: int | None = None,
@@ -84,7 +85,11 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
         store: the SQLite results store (created if missing; a foreign file is refused).
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/.
         executor: local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]').
-        address: the Ray cluster's address (with --executor ray).
+        address: the Ray cluster: auto (this machine joined it; the default), HOST:PORT, or
+            local.
+        max_retries: with ray: retries of a cell whose task raised or whose worker died.
+        num_cpus: with ray: CPUs each cell reserves (XLA itself uses every core of its node).
+        num_gpus: with ray: GPUs each cell reserves (a fraction shares a card).
         chunk_epochs: epochs per jitted call (checkpoints and progress between chunks; default:
             the protocol's, 10 for paper and 1 otherwise).
         n_epochs: override the protocol's epochs (the run is then "<protocol>-custom-<hash>").
@@ -102,12 +107,14 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
                   n_envs=n_envs, batch_size=batch_size, buffer_episodes=buffer_episodes,
                   n_eval=n_eval)
     check_at_least(1, chunk_epochs=chunk_epochs, **budget)
+    check_at_least(0, max_retries=max_retries, num_cpus=num_cpus, num_gpus=num_gpus)
     cells = select_cells(protocol, task, agent, seeds, n_seeds, budget)
     if chunk_epochs is None:
         from curious_bench import protocol as proto
 
         chunk_epochs = proto.get_protocol(protocol).chunk_epochs
-    pool = executors.get_executor(executor, address)
+    pool = executors.get_executor(executor, address, max_retries=max_retries,
+                                  num_cpus=num_cpus, num_gpus=num_gpus)
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
     _check_dir_writable(pathlib.Path(store).parent, "the store's directory")
     enable_compile_cache()
@@ -152,7 +159,8 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/ (on a cluster: a path
             every node can reach, so a retried cell resumes).
         executor: local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]').
-        address: the Ray cluster: auto (this machine joined it), HOST:PORT, or local.
+        address: the Ray cluster: auto (this machine joined it; the default), HOST:PORT, or
+            local.
         max_retries: with ray: retries of a cell whose task raised or whose worker died.
         num_cpus: with ray: CPUs each cell reserves (XLA itself uses every core of its node).
         num_gpus: with ray: GPUs each cell reserves (a fraction shares a card).
@@ -161,7 +169,7 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
 
     spec = scaling_study.get_study(study)  # unknown study: one-line ValueError
     check_at_least(0, max_retries=max_retries, num_cpus=num_cpus, num_gpus=num_gpus)
-    out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.name)
+    out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
     _check_dir_writable(out_dir, "output directory")
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
     enable_compile_cache()

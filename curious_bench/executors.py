@@ -32,21 +32,25 @@ class LocalExecutor:
             yield fn(item)
 
 
-def _local(address: str | None) -> Executor:
+def _local(address: str | None, **ray_options) -> Executor:
     if address is not None:
         raise UserError("--address is only for --executor ray")
     return LocalExecutor()
 
 
-def _ray(address: str | None) -> Executor:
+def _ray(address: str | None, **ray_options) -> Executor:
     from curious_bench.ray_executor import RayExecutor  # lazy: ray is an optional extra
 
-    return RayExecutor(address)
+    return RayExecutor(address or "auto", **ray_options)
 
 
 EXECUTORS = {"local": _local, "ray": _ray}
 
 
-def get_executor(name: str = "local", address: str | None = None) -> Executor:
-    """"local" or "ray" (`address`: the Ray cluster's address, passed to `RayExecutor`)."""
-    return lookup("executor", name, EXECUTORS)(address)
+def get_executor(name: str = "local", address: str | None = None, *, max_retries: int = 2,
+                 num_cpus: float = 1, num_gpus: float = 0) -> Executor:
+    """"local", or "ray": a `RayExecutor` on the cluster at `address` (default "auto": the
+    cluster this machine joined) whose cells reserve `num_cpus`/`num_gpus` and are retried
+    `max_retries` times. The one factory of `curious-bench run` and `scaling`."""
+    return lookup("executor", name, EXECUTORS)(address, max_retries=max_retries,
+                                                  num_cpus=num_cpus, num_gpus=num_gpus)

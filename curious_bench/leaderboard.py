@@ -28,11 +28,10 @@ import numpy as np
 
 from curious_bench import figures, stats
 from curious_bench.errors import UserError
-from curious_bench.protocol import budget_digest
+from curious_bench.protocol import DEFAULT_BASELINE, budget_digest
 from curious_bench.store import Store, Trial
 
 DEFAULT_OUT = "leaderboard"
-DEFAULT_BASELINE = "muvfa-random"
 NO_BASELINE = stats.NO_BASELINE
 
 

@@ -8,6 +8,11 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
     smoke  CI, about a minute: the pure-JAX stand-in task, tiny budget
     quick  a CPU user's hour: the 4-module task, and Reach among 15 distractors; 5 seeds
     paper  SPEC §3: 10 seeds at the original budget, batch 4 864 (GPU or cluster)
+
+A scaling study is a protocol too, one whose tasks are the points of two series (`Point`:
+a task and its number of modules): `scaling-smoke`, `scaling-reduced`, `scaling-full`, run by
+`curious-bench scaling --study <name>` (or `run --protocol scaling-<name>`) and reported
+against the number of modules by `curious_bench.scaling`. One registry holds them all.
 """
 
 from __future__ import annotations
@@ -54,6 +59,30 @@ BUDGETS: dict[str, TrainConfig] = {
 }
 
 
+DEFAULT_BASELINE = "muvfa-random"  # the agent every mark compares against, unless told
+DISTRACTORS, ACHIEVABLE = "distractors", "achievable"
+STUDY_PREFIX = "scaling-"  # a study `reduced` is the protocol `scaling-reduced`
+
+
+@dataclasses.dataclass(frozen=True)
+class Point:
+    """One point of a scaling series: a registered task with `n_modules` modules."""
+
+    series: str
+    n_modules: int
+    task_id: str
+
+
+def distractor_point(d: int, base: str = "4M") -> Point:
+    """The `base` task (`4M`: the paper's 4 modules; `1A`: Reach alone) plus d distractors."""
+    n_base = {"4M": 4, "1A": 1}[base]
+    return Point(DISTRACTORS, n_base + d, tasks.fetch_id(base if d == 0 else f"{base}{d}D"))
+
+
+def achievable_point(n: int) -> Point:
+    return Point(ACHIEVABLE, n, tasks.fetch_id(f"{n}A"))
+
+
 def tier_summary(train: TrainConfig, num_modules: int, self_eval_p: float = 0.1,
                  episode_length: int = 50) -> dict:
     """What a budget gives per seed: env steps, sample-updates and their ratio, and the
@@ -92,6 +121,16 @@ class Protocol:
     train: TrainConfig
     chunk_epochs: int = 1  # epochs per jitted call: checkpoints in between (not in any id)
     perturbation: SensorPerturbation | None = None  # a sensory fault during the run (finding 5)
+    # A scaling study's series (its tasks are their points'), the module whose time to
+    # competence its tables plot (one every point has), and the agent its marks compare with.
+    points: tuple[Point, ...] = ()
+    competence_module: str = "reach"
+    baseline: str = DEFAULT_BASELINE
+
+    @property
+    def study(self) -> str | None:
+        """The scaling study's short name (`reduced` for `scaling-reduced`), None otherwise."""
+        return self.name.removeprefix(STUDY_PREFIX) if self.points else None
 
     def cells(self) -> list["CellSpec"]:
         """One cell per (task, agent); the cell's seeds run vmapped in one program."""
@@ -120,6 +159,39 @@ class CellSpec:
 QUICK_AGENTS = ("curious", "muvfa-random", "her-flat", "inverse-competence")
 
 
+def scaling_study(name: str, version: int, description: str, points: tuple[Point, ...],
+                  agents: tuple[str, ...], seeds: tuple[int, ...], train: TrainConfig,
+                  **kwargs) -> Protocol:
+    """The protocol `scaling-<name>`: one cell per distinct task of its points (a task in both
+    series runs once) and agent."""
+    return Protocol(STUDY_PREFIX + name, version, description,
+                    tuple(dict.fromkeys(p.task_id for p in points)), agents, seeds, train,
+                    points=points, **kwargs)
+
+
+SMOKE_POINTS = (Point(DISTRACTORS, 2, "PointPush-Standin-2A-v1"),
+                Point(DISTRACTORS, 3, "PointPush-Standin-v1"),
+                Point(ACHIEVABLE, 1, "PointPush-Standin-1A-v1"),
+                Point(ACHIEVABLE, 2, "PointPush-Standin-2A-v1"))
+COMPARED = ("curious", DEFAULT_BASELINE)  # the scaling studies' agents
+
+
+def _studies() -> list[Protocol]:
+    return [
+        scaling_study("smoke", 1, "stand-in, 1-3 modules, smoke budget (tests/CI only)",
+                      SMOKE_POINTS, COMPARED, (0, 1), BUDGETS["smoke"]),
+        scaling_study("reduced", 3, "Reach + 0/7/15 distractors (1-16 modules) and 1/4/10 "
+                      "achievable modules, 5 seeds, about 80 minutes of a 2-core CPU",
+                      tuple(distractor_point(d, "1A") for d in (0, 7, 15))
+                      + tuple(achievable_point(n) for n in (1, 4, 10)),
+                      COMPARED, tuple(range(5)), BUDGETS["scaling-reduced"]),
+        scaling_study("full", 2, "both series to 16 / 13 modules, 10 seeds, paper budget",
+                      tuple(distractor_point(d) for d in range(13))
+                      + tuple(achievable_point(n) for n in range(1, 14)),
+                      COMPARED, tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
+    ]
+
+
 def _protocols() -> dict[str, Protocol]:
     # Resolved when asked, so late registrations count.
     every_agent = tuple(agent_registry.list_agents())
@@ -144,6 +216,7 @@ def _protocols() -> dict[str, Protocol]:
             "after 250 of 316 epochs (finding 5; GPU/cluster)", (tasks.fetch_id("4M"),),
             every_agent, tuple(range(10)), BUDGETS["paper"], chunk_epochs=10,
             perturbation=SensorPerturbation("push0", 250, (0.1, 0.1, 0.0))),
+        **{p.name: p for p in _studies()},
     }
 
 

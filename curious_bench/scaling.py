@@ -6,7 +6,7 @@ Two series of registered tasks, each point one task id:
                CPU budget learns, 1 + d up to 16) in `reduced`
   achievable   ModularFetch-{n}A-v2: n achievable modules from 1-3 cubes (up to 13)
 
-Studies (versioned data, like protocols; their cells are stored under protocol `scaling-<name>`):
+Studies (protocols with series, `protocol.scaling_study`; stored under protocol `scaling-<name>`):
   smoke    the pure-JAX stand-in (PointPush-Standin-1A/2A-v1, PointPush-Standin-v1 = 2A + 1
            distractor) with 1-3 modules and the smoke budget: exercises the pipeline in tests and
            CI, says nothing about the Fetch tasks
@@ -26,96 +26,42 @@ peak memory) and their figures.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import pathlib
 
 import numpy as np
 
 from curious_bench import stats
-from curious_bench.baselines.train import TrainConfig
-from curious_bench.protocol import BUDGETS, CellSpec
+from curious_bench.protocol import (  # noqa: F401  (the series' names, for callers)
+    ACHIEVABLE,
+    DEFAULT_BASELINE,
+    DISTRACTORS,
+    Point,
+    Protocol,
+    achievable_point,
+    distractor_point,
+    get_protocol,
+    list_protocols,
+)
 from curious_bench.registry import lookup
 from curious_bench.store import Store, Trial
-from curious_bench.tasks import fetch_id
 
-DISTRACTORS, ACHIEVABLE = "distractors", "achievable"
-BASELINE = "muvfa-random"
-
-
-@dataclasses.dataclass(frozen=True)
-class Point:
-    """One point of a series: a registered task with `n_modules` modules."""
-
-    series: str
-    n_modules: int
-    task_id: str
+# The study definitions live with the protocols (one registry, one experiment definition).
+Study = Protocol
+BASELINE = DEFAULT_BASELINE
 
 
-def distractor_point(d: int, base: str = "4M") -> Point:
-    """The `base` task (`4M`: the paper's 4 modules; `1A`: Reach alone) plus d distractors."""
-    n_base = {"4M": 4, "1A": 1}[base]
-    return Point(DISTRACTORS, n_base + d, fetch_id(base if d == 0 else f"{base}{d}D"))
-
-
-def achievable_point(n: int) -> Point:
-    return Point(ACHIEVABLE, n, fetch_id(f"{n}A"))
-
-
-@dataclasses.dataclass(frozen=True)
-class Study:
-    name: str
-    version: int
-    description: str
-    points: tuple[Point, ...]
-    agents: tuple[str, ...]
-    seeds: tuple[int, ...]
-    train: TrainConfig
-    baseline: str = BASELINE
-    chunk_epochs: int = 1  # epochs per jitted call, checkpoints in between (in no id)
-    # The module whose time to competence the tables plot against the number of modules: one
-    # every point has (Reach is in both series), so the times compare across points.
-    competence_module: str = "reach"
-
-    @property
-    def protocol(self) -> str:
-        return f"scaling-{self.name}"
-
-    def cells(self) -> list[CellSpec]:
-        """One cell per distinct (task, agent): a task in both series runs once."""
-        task_ids = dict.fromkeys(p.task_id for p in self.points)
-        return [CellSpec(t, a, self.seeds, self.train, self.protocol, self.version)
-                for t in task_ids for a in self.agents]
-
-
-SMOKE_POINTS = (Point(DISTRACTORS, 2, "PointPush-Standin-2A-v1"),
-                Point(DISTRACTORS, 3, "PointPush-Standin-v1"),
-                Point(ACHIEVABLE, 1, "PointPush-Standin-1A-v1"),
-                Point(ACHIEVABLE, 2, "PointPush-Standin-2A-v1"))
-COMPARED = ("curious", BASELINE)
-
-
-def _studies() -> dict[str, Study]:
-    return {
-        "smoke": Study("smoke", 1, "stand-in, 1-3 modules, smoke budget (tests/CI only)",
-                       SMOKE_POINTS, COMPARED, (0, 1), BUDGETS["smoke"]),
-        "reduced": Study("reduced", 3, "Reach + 0/7/15 distractors (1-16 modules) and 1/4/10 "
-                         "achievable modules, 5 seeds, about 80 minutes of a 2-core CPU",
-                         tuple(distractor_point(d, "1A") for d in (0, 7, 15))
-                         + tuple(achievable_point(n) for n in (1, 4, 10)),
-                         COMPARED, tuple(range(5)), BUDGETS["scaling-reduced"]),
-        "full": Study("full", 2, "both series to 16 / 13 modules, 10 seeds, paper budget",
-                      tuple(distractor_point(d) for d in range(13))
-                      + tuple(achievable_point(n) for n in range(1, 14)),
-                      COMPARED, tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
-    }
+def _studies() -> dict[str, Protocol]:
+    protocols = (get_protocol(n) for n in list_protocols())
+    return {p.study: p for p in protocols if p.points}
 
 
 def list_studies() -> list[str]:
     return list(_studies())
 
 
-def get_study(name: str) -> Study:
+def get_study(name: str) -> Protocol:
+    """The scaling study `name` (`reduced`: the protocol `scaling-reduced`)."""
     return lookup("scaling study", name, _studies())
 
 
@@ -241,8 +187,8 @@ def cost_rows(study: Study, trials: list[Trial]) -> list[dict]:
 def tables(study: Study, store: Store) -> tuple[list[dict], list[dict]]:
     """(result rows, cost rows) from the store's trials of the study's protocol (finished;
     failed ones are counted in the result rows)."""
-    trials = store.trials(study.protocol)
-    failed = store.trials(study.protocol, status="failed")
+    trials = store.trials(study.name)
+    failed = store.trials(study.name, status="failed")
     return result_rows(study, trials, failed), cost_rows(study, trials)
 
 
@@ -328,7 +274,7 @@ def write_outputs(study: Study, store: Store, out_dir: str | pathlib.Path,
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results, cost = tables(study, store)
-    title = f"Scaling study `{study.name}` (v{study.version}): {study.description}"
+    title = f"Scaling study `{study.study}` (v{study.version}): {study.description}"
     source = f"\nRegenerate: `{command}`\n" if command else ""
     files = {
         "results.md": f"# {title}\n\n{results_markdown(study, results)}{source}",
@@ -344,19 +290,6 @@ def write_outputs(study: Study, store: Store, out_dir: str | pathlib.Path,
     return paths
 
 
-def make_executor(name: str, address: str | None, max_retries: int, num_cpus: float,
-                  num_gpus: float):
-    """The local executor, or a `RayExecutor` (address default "auto") with these resources."""
-    from curious_bench.executors import get_executor
-
-    if name != "ray":
-        return get_executor(name, address)
-    from curious_bench.ray_executor import RayExecutor
-
-    return RayExecutor(address or "auto", max_retries=max_retries, num_cpus=num_cpus,
-                       num_gpus=num_gpus)
-
-
 def main(study: str = "reduced", store: str | None = None, out: str | None = None,
          work_dir: str = "runs", executor: str = "local", address: str | None = None,
          max_retries: int = 2, num_cpus: float = 1, num_gpus: float = 0,
@@ -364,9 +297,12 @@ def main(study: str = "reduced", store: str | None = None, out: str | None = Non
     """Run a scaling study (skipping finished cells), then write its tables and figures.
     Defaults: out = leaderboard/scaling/<study>/, store = <out>/records.sqlite."""
     spec = get_study(study)
-    out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.name)
+    out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
     out_dir.mkdir(parents=True, exist_ok=True)
-    ex = make_executor(executor, address, max_retries, num_cpus, num_gpus)
+    from curious_bench.executors import get_executor
+
+    ex = get_executor(executor, address, max_retries=max_retries, num_cpus=num_cpus,
+                      num_gpus=num_gpus)
     try:
         with Store(store or out_dir / "records.sqlite") as db:
             run(spec, db, work_dir, ex)

@@ -68,7 +68,7 @@ def results_figure(study, rows: list[dict], path: pathlib.Path) -> pathlib.Path:
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-    fig.suptitle(f"scaling study {study.name}: mean ± 95 % CI over seeds; "
+    fig.suptitle(f"scaling study {study.study}: mean ± 95 % CI over seeds; "
                  f"▲/▼ vs {study.baseline} (Mann-Whitney, α = 0.01)", fontsize=9)
     return save_figure(fig, path)
 

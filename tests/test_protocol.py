@@ -18,6 +18,9 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
     assert "curious-td3" in agents.SHIPPED and extra.name not in agents.SHIPPED
     for name in proto.list_protocols():
         p = proto.get_protocol(name)
+        if p.points:  # a scaling study compares its two agents
+            assert set(p.agents) == set(proto.COMPARED)
+            continue
         assert "test-late-agent" in p.agents
         expected = ({*proto.QUICK_AGENTS, extra.name} if name == "quick"
                     else set(agents.list_agents()))

@@ -37,7 +37,7 @@ def test_fetch_studies_reach_sixteen_and_ten_modules_and_full_goes_to_the_end():
 
 def fake_trial(study, task, agent, seed, curve, wall=10.0, compile_time=4.0, steps=1000):
     """A trial of one achievable module, `reach`, whose success curve is `curve`."""
-    meta = dict(task=task, agent=agent, seed=seed, protocol=study.protocol,
+    meta = dict(task=task, agent=agent, seed=seed, protocol=study.name,
                 protocol_version=study.version, wall_time=wall, compile_time=compile_time,
                 env_steps=steps, peak_memory=2**20 * 64, device="1 x cpu:cpu",
                 config_json=json.dumps({}), module_names_json='["reach"]',
