@@ -24,7 +24,7 @@ from brax import math as brax_math
 from brax.envs.base import PipelineEnv, State
 from brax.io import mjcf
 
-from . import distractors, linalg, scene
+from . import contract, distractors, linalg, scene
 from . import modules as mod
 from .config import TaskConfig
 
@@ -84,17 +84,12 @@ class ModularFetchArm(PipelineEnv):
             ps = self.pipeline_init(q, jnp.zeros(self.sys.nv))
         dis = distractors.init(dis_rng, self.config.n_distractors)
         entities = self._entities(ps, dis)
-        outs = mod.outcomes(self.modules, entities)
         goals = mod.sample_goals(goal_rng, self.modules)
         if self.config.table_goal_p > 0:  # a key of its own: other tasks keep their streams
             goals = mod.put_on_table(jax.random.fold_in(goal_rng, 1), goals, self.modules,
                                      self.config.table_goal_p)
-        goals = mod.track_goals(self.modules, goals, entities)
-        info = dict(module=jnp.asarray(module, jnp.int32), goals=goals, outcomes=outs,
-                    outcomes0=outs, moved=jnp.zeros(self.num_modules, bool),
-                    gripper=entities[0], distractors=dis, steps=jnp.zeros((), jnp.int32),
-                    truncation=jnp.zeros(()), rng=walk_rng)
-        reward, success = self._reward(info)
+        info = contract.initial_info(self.modules, module, goals, entities, dis, walk_rng)
+        reward, success = contract.info_reward(self.modules, info)
         return State(ps, self._obs(ps, dis), reward, jnp.zeros(()),
                      {"success": success.astype(jnp.float32)}, info)
 
@@ -107,18 +102,10 @@ class ModularFetchArm(PipelineEnv):
         ctrl = jnp.concatenate([target, jnp.stack([finger, finger])])
         with linalg.small_cholesky():
             ps = self.pipeline_step(ps, ctrl)
-        info = dict(state.info)
-        info["rng"], walk_rng = jax.random.split(info["rng"])
-        dis = distractors.walk(walk_rng, info["distractors"], self.config.distractor_sigma)
-        entities = self._entities(ps, dis)
-        outs = mod.outcomes(self.modules, entities)
-        steps = info["steps"] + 1
-        info.update(
-            goals=mod.track_goals(self.modules, info["goals"], entities), outcomes=outs,
-            moved=info["moved"] | mod.moved(info["outcomes0"], outs), gripper=entities[0],
-            distractors=dis, steps=steps,
-            truncation=(steps >= self.config.episode_length).astype(jnp.float32))
-        reward, success = self._reward(info)
+        rng, dis = contract.walk_distractors(state.info, self.config.distractor_sigma)
+        info = contract.advance_info(self.modules, state.info, self._entities(ps, dis), dis, rng,
+                                     self.config.episode_length)
+        reward, success = contract.info_reward(self.modules, info)
         metrics = {"success": success.astype(jnp.float32)}
         return state.replace(pipeline_state=ps, obs=self._obs(ps, dis), reward=reward,
                              done=jnp.zeros(()), metrics=metrics, info=info)
@@ -151,11 +138,6 @@ class ModularFetchArm(PipelineEnv):
             base = 10 + 15 * n_cubes + 3 * (row - 1 - n_cubes)
             vec[base:base + 3] += offset
         return vec
-
-    def _reward(self, info):
-        m = info["module"]
-        return mod.compute_reward(self.modules, m, info["outcomes"][m], info["goals"][m],
-                                  info["gripper"])
 
     def _entities(self, ps, dis) -> jax.Array:
         """(1 + n_cubes + D, 3): grip site, cubes in reach, distractors."""

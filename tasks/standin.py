@@ -8,11 +8,8 @@ out-of-reach distractor that random-walks. Modules, goal spaces and rewards come
 `curious_bench.tasks.modules`, so reward semantics match the real env; the entity table has the
 same layout (row 0 gripper, then cubes, then distractors).
 
-Interface (as `ModularFetchArm`): `reset(rng, module)`, `step(state, action)`,
-`compute_reward(module, achieved, goal, gripper)`, `num_modules`, `observation_size`,
-`action_size`, `modules` (ModuleArrays), `config.episode_length`, and `state.info` with
-`module`, `goals`, `outcomes`, `outcomes0`, `moved`, `gripper`, `distractors`, `steps`,
-`truncation`, `rng`. `done` is always 0 (time-limit truncation only).
+It is a `contract.ModularGoalEnv`, as `ModularFetchArm` is: the same `info`, built and
+advanced by the same `contract` functions, and `done` always 0 (time-limit truncation only).
 """
 
 from __future__ import annotations
@@ -24,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from curious_bench.tasks import distractors, scene
+from curious_bench.tasks import contract, distractors, scene
 from curious_bench.tasks import modules as mod
 
 MAX_DISPLACEMENT = 0.05  # as the real env: one step moves at most 5 cm per axis
@@ -93,12 +90,8 @@ class PointPushStandin:
         gripper = jnp.asarray(scene.GRIPPER_START)
         entities = jnp.stack([gripper, self._sample_cube(cube_rng, gripper),
                               distractors.init(dis_rng, 1)[0]])
-        outs = mod.outcomes(self.modules, entities)
-        goals = mod.track_goals(self.modules, mod.sample_goals(goal_rng, self.modules), entities)
-        info = dict(module=jnp.asarray(module, jnp.int32), goals=goals, outcomes=outs,
-                    outcomes0=outs, moved=jnp.zeros(self.num_modules, bool),
-                    gripper=entities[0], distractors=entities[2:], steps=jnp.zeros((), jnp.int32),
-                    truncation=jnp.zeros(()), rng=walk_rng)
+        info = contract.initial_info(self.modules, module, mod.sample_goals(goal_rng, self.modules),
+                                     entities, entities[2:], walk_rng)
         return self._state(entities, jnp.zeros(3), info)
 
     def step(self, state: StandinState, action: jax.Array) -> StandinState:
@@ -106,17 +99,10 @@ class PointPushStandin:
         old = state.pipeline_state
         gripper = jnp.clip(old[0] + MAX_DISPLACEMENT * action[:3], BOX_LOW, BOX_HIGH)
         cube = self._drag_cube(old[1], old[0], gripper - old[0])
-        info = dict(state.info)
-        info["rng"], walk_rng = jax.random.split(info["rng"])
-        dis = distractors.walk(walk_rng, info["distractors"], self.config.distractor_sigma)
+        rng, dis = contract.walk_distractors(state.info, self.config.distractor_sigma)
         entities = jnp.concatenate([jnp.stack([gripper, cube]), dis])
-        outs = mod.outcomes(self.modules, entities)
-        steps = info["steps"] + 1
-        info.update(
-            goals=mod.track_goals(self.modules, info["goals"], entities), outcomes=outs,
-            moved=info["moved"] | mod.moved(info["outcomes0"], outs), gripper=gripper,
-            distractors=dis, steps=steps,
-            truncation=(steps >= self.config.episode_length).astype(jnp.float32))
+        info = contract.advance_info(self.modules, state.info, entities, dis, rng,
+                                     self.config.episode_length)
         return self._state(entities, gripper - old[0], info)
 
     def active_goal(self, state: StandinState) -> jax.Array:
@@ -146,9 +132,7 @@ class PointPushStandin:
     # ---- internals -----------------------------------------------------------------------------
 
     def _state(self, entities, velocity, info) -> StandinState:
-        m = info["module"]
-        reward, success = self.compute_reward(m, info["outcomes"][m], info["goals"][m],
-                                              info["gripper"])
+        reward, success = contract.info_reward(self.modules, info)
         gripper, cube = entities[0], entities[1]
         obs = jnp.concatenate([gripper, velocity, cube, cube - gripper, entities[2:].reshape(-1)])
         return StandinState(entities, obs, reward, jnp.zeros(()),
