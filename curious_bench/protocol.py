@@ -127,6 +127,10 @@ class Protocol:
     competence_module: str = "reach"
     baseline: str = DEFAULT_BASELINE
 
+    def __post_init__(self):
+        if self.points:  # a study's tasks are its points' (a task in both series runs once)
+            object.__setattr__(self, "tasks", tuple(dict.fromkeys(p.task_id for p in self.points)))
+
     @property
     def study(self) -> str | None:
         """The scaling study's short name (`reduced` for `scaling-reduced`), None otherwise."""
@@ -162,10 +166,8 @@ QUICK_AGENTS = ("curious", "muvfa-random", "her-flat", "inverse-competence")
 def scaling_study(name: str, version: int, description: str, points: tuple[Point, ...],
                   agents: tuple[str, ...], seeds: tuple[int, ...], train: TrainConfig,
                   **kwargs) -> Protocol:
-    """The protocol `scaling-<name>`: one cell per distinct task of its points (a task in both
-    series runs once) and agent."""
-    return Protocol(STUDY_PREFIX + name, version, description,
-                    tuple(dict.fromkeys(p.task_id for p in points)), agents, seeds, train,
+    """The protocol `scaling-<name>`: one cell per distinct task of its points and agent."""
+    return Protocol(STUDY_PREFIX + name, version, description, (), agents, seeds, train,
                     points=points, **kwargs)
 
 
