@@ -96,7 +96,9 @@ def final_and_auc(trials: list[Trial]) -> tuple[np.ndarray, np.ndarray]:
 
 def _time_entry(mine: stats.Censored, base: stats.Censored | None, is_base: bool) -> dict:
     median, censored = stats.median_time(*mine)
-    return dict(median=median, censored=censored,
+    finite = mine.steps[np.isfinite(mine.steps)]  # a censored seed counts at its budget
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (np.nan, np.nan)
+    return dict(median=median, censored=censored, lo=lo, hi=hi,
                 mark="" if is_base else stats.time_mark(mine, base))
 
 
@@ -106,10 +108,11 @@ NO_BASELINE = stats.NO_BASELINE
 def _failed_row(point, agent: str, n_failed: int) -> dict:
     """A (point, agent) whose every seed diverged: no statistics, only that it failed."""
     nan, mark = float("nan"), "failed"
+    times = {f"t{h}{k}": v for h in (50, 90) for k, v in
+             (("", nan), ("_censored", False), ("_lo", nan), ("_hi", nan), ("_mark", mark))}
     return dict(series=point.series, n_modules=point.n_modules, task=point.task_id, agent=agent,
                 seeds=0, failed=n_failed, final=nan, final_ci=nan, final_mark=mark, auc=nan,
-                auc_ci=nan, auc_mark=mark, t50=nan, t50_censored=False, t50_mark=mark, t90=nan,
-                t90_censored=False, t90_mark=mark)
+                auc_ci=nan, auc_mark=mark, **times)
 
 
 def result_rows(study: Study, trials: list[Trial], failed: list[Trial] = ()) -> list[dict]:
@@ -144,6 +147,7 @@ def result_rows(study: Study, trials: list[Trial], failed: list[Trial] = ()) -> 
                                     base_times.get(h), is_base)
                 row.update({f"t{round(100 * h)}{k if k == '' else '_' + k}": v
                             for k, v in (("", entry["median"]), ("censored", entry["censored"]),
+                                         ("lo", entry["lo"]), ("hi", entry["hi"]),
                                          ("mark", entry["mark"]))})
             rows.append(row)
     return rows
@@ -194,8 +198,8 @@ def tables(study: Study, store: Store) -> tuple[list[dict], list[dict]]:
 
 # -- outputs: Markdown + CSV tables, figures ----------------------------------------------------
 RESULT_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "failed", "final", "final_ci",
-                  "final_mark", "auc", "auc_ci", "auc_mark", "t50", "t50_censored", "t50_mark",
-                  "t90", "t90_censored", "t90_mark")
+                  "final_mark", "auc", "auc_ci", "auc_mark", "t50", "t50_censored", "t50_lo",
+                  "t50_hi", "t50_mark", "t90", "t90_censored", "t90_lo", "t90_hi", "t90_mark")
 COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps_per_s", "compile_s",
                 "wall_s", "peak_memory_mib", "device")
 

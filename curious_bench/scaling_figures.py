@@ -1,9 +1,11 @@
 """Figures of the scaling study (matplotlib, Agg): rows from `curious_bench.scaling`.
 
 - `results_figure`: final achievable success, AUC and the study's module's median env steps to
-  0.9 success against the number of modules, one panel per series and metric, one line per agent
-  (95 % CI error bars on success; hollow markers where the median time is censored); ▲ / ▼ mark
-  a one-tailed Mann-Whitney difference from the baseline agent (alpha 0.01).
+  0.5 (dashed) and 0.9 (solid) success against the number of modules, one panel per series and
+  metric, one line per agent (95 % CI error bars on success; on times, bars from the fastest to
+  the slowest seed, a censored seed counting at its budget, and hollow markers where the median
+  is censored); ▲ / ▼ mark a one-tailed Mann-Whitney difference from the baseline agent
+  (alpha 0.01).
 - `cost_figure`: training env steps/s, compile time and peak memory against the number of modules.
 """
 
@@ -21,7 +23,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from curious_bench.figures import save_figure  # noqa: E402
 
 METRICS = (("final", "final success (achievable)"), ("auc", "AUC success (achievable)"),
-           ("t90", "env steps to 0.9 success"))
+           ("t90", "env steps to 0.5 / 0.9 success"))
 COSTS = (("env_steps_per_s", "training env steps / s"), ("compile_s", "compile time (s)"),
          ("peak_memory_mib", "peak memory (MiB)"))
 
@@ -48,11 +50,20 @@ def results_figure(study, rows: list[dict], path: pathlib.Path) -> pathlib.Path:
                 if not picked:
                     continue
                 y = np.asarray([r[key] for r in picked])
-                if key == "t90":  # a median time: hollow markers where it is censored
-                    bars = ax.plot(x, y, marker="o", ms=4, label=agent)
-                    censored = np.asarray([r["t90_censored"] for r in picked], bool)
-                    ax.plot(x[censored], y[censored], "o", ms=8, mfc="none",
-                            color=bars[0].get_color())
+                if key == "t90":  # median times to 0.5 and 0.9, seed ranges, censoring
+                    bars = None
+                    for t, style in (("t50", "--"), ("t90", "-")):
+                        ty = np.asarray([r[t] for r in picked])
+                        span = np.asarray([[r[t] - r[f"{t}_lo"], r[f"{t}_hi"] - r[t]]
+                                           for r in picked]).T
+                        color = None if bars is None else bars[0].get_color()
+                        line = ax.errorbar(x, ty, yerr=span, marker="o", ms=4, capsize=3,
+                                           ls=style, color=color,
+                                           label=f"{agent}, to 0.{t[1]}")
+                        bars = bars or line
+                        censored = np.asarray([r[f"{t}_censored"] for r in picked], bool)
+                        ax.plot(x[censored], ty[censored], "o", ms=8, mfc="none",
+                                color=bars[0].get_color())
                 else:
                     err = np.asarray([r[f"{key}_ci"] for r in picked])
                     bars = ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=3, label=agent)
@@ -62,7 +73,9 @@ def results_figure(study, rows: list[dict], path: pathlib.Path) -> pathlib.Path:
                                     xytext=(0, 6), ha="center", color=bars[0].get_color())
             ax.set(xlabel="number of modules", ylabel=label, title=f"{name} series")
             if key == "t90":
-                ax.set_ylabel(f"{study.competence_module}: {label}\n(median; hollow: censored)")
+                ax.set_ylabel(f"{study.competence_module}: {label}\n(median, seed range; "
+                              "hollow: censored)")
+                ax.set_ylim(bottom=0)
             else:
                 ax.set_ylim(-0.05, 1.05)
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
