@@ -151,6 +151,21 @@ def test_scaling_flags_below_zero_are_one_line(capsys, tmp_path, flag):
     assert not (tmp_path / "o" / "records.sqlite").exists()
 
 
+@pytest.mark.parametrize("flag", ["--max-retries", "--num-cpus", "--num-gpus"])
+def test_run_takes_the_same_executor_flags(capsys, tmp_path, flag):
+    store = ["--store", str(tmp_path / "r.sqlite"), "--work-dir", str(tmp_path / "w")]
+    _one_line_error(capsys, ["run", "--protocol", "smoke", flag, "-1", *store],
+                    f"{flag} must be >= 0, got -1")
+    assert not (tmp_path / "r.sqlite").exists()
+
+
+def test_address_without_ray_is_one_line(capsys, tmp_path):
+    store = ["--store", str(tmp_path / "r.sqlite"), "--work-dir", str(tmp_path / "w")]
+    _one_line_error(capsys, ["run", "--protocol", "smoke", "--address", "auto", *store],
+                    "--address is only for --executor ray")
+    assert not (tmp_path / "r.sqlite").exists()
+
+
 def test_foreign_store_is_refused_and_untouched(capsys, tmp_path):
     foreign = tmp_path / "mine.sqlite"
     foreign.write_text("not a database\n")
