@@ -27,11 +27,11 @@ def _n_eval(trial: Trial) -> int:
 
 def curve_band(trials: list[Trial]):
     """(env steps, mean success, CI half-width) of a group of seeds of one (task, agent)."""
-    lengths = {t.epochs["success_mean"].shape[0] for t in trials}
+    lengths = {t.epochs["eval_success_mean"].shape[0] for t in trials}
     if len(lengths) > 1:  # never truncate silently: these are not runs of one budget
         raise ValueError(f"{trials[0].meta['task']} {trials[0].meta['agent']}: seeds have "
                          f"different numbers of epochs {sorted(lengths)}")
-    curves = np.stack([t.epochs["success_mean"] for t in trials])
+    curves = np.stack([t.epochs["eval_success_mean"] for t in trials])
     steps = trials[0].epochs["env_steps"]
     if len(trials) > 1:
         mean, half = stats.seed_ci(curves)
@@ -55,8 +55,8 @@ def learning_curves(groups: dict[str, list[Trial]], title: str, path: pathlib.Pa
     return save_figure(fig, path)
 
 
-PANELS = (("success", "eval success"), ("competence", "competence"),
-          ("lp", "learning progress"), ("probs", "selection probability"))
+PANELS = (("eval_success", "eval success"), ("competence", "competence"),
+          ("lp", "learning progress"), ("selector_probs", "selection probability"))
 
 
 def module_curves(trial: Trial, title: str, path: pathlib.Path):

@@ -100,11 +100,11 @@ def group(trials: list[Trial]) -> dict[Key, list[Trial]]:
 
 
 def _final(t: Trial) -> float:
-    return float(t.epochs["success_mean"][-1])
+    return float(t.epochs["eval_success_mean"][-1])
 
 
 def _auc(t: Trial) -> float:
-    return float(stats.auc(t.epochs["success_mean"], t.epochs["env_steps"]))
+    return float(stats.auc(t.epochs["eval_success_mean"], t.epochs["env_steps"]))
 
 
 def competence_times(trials: list[Trial], threshold: float) -> dict[str, stats.Censored]:
@@ -120,7 +120,7 @@ def summarize(key: Key, trials: list[Trial]) -> Row:
     first = trials[0]
     names = first.module_names
     achievable = np.flatnonzero(first.achievable)  # distractors are never evaluated (NaN)
-    per_module = np.nanmean(np.stack([t.epochs["success"][-1, achievable] for t in trials]),
+    per_module = np.nanmean(np.stack([t.epochs["eval_success"][-1, achievable] for t in trials]),
                             axis=0)  # a module a seed never evaluated does not count as NaN
     modules = {names[m]: float(v) for m, v in zip(achievable, per_module)}
     times = {(name, threshold): (*stats.median_time(*c), "")
@@ -362,16 +362,17 @@ def records_csv(trials: list[Trial]) -> str:
     writer = csv.writer(out)
     writer.writerow(["protocol", "protocol_version", "task", "agent", "seed", "trial_id", "epoch",
                      "env_steps",
-                     "wall_time_s", "success_mean", "success", "competence", "lp", "probs"])
+                     "wall_time_s", "eval_success_mean", "eval_success", "competence", "lp",
+                     "selector_probs"])
     for t in trials:
         e = t.epochs
         for i in range(e["epoch"].shape[0]):
             per = [" ".join(f"{v:.4g}" for v in e[k][i]) if k in e else ""
-                   for k in ("success", "competence", "lp", "probs")]
+                   for k in ("eval_success", "competence", "lp", "selector_probs")]
             writer.writerow([t.meta["protocol"], t.meta["protocol_version"], t.meta["task"],
                              t.meta["agent"], t.meta["seed"],
                              t.meta["trial_id"], int(e["epoch"][i]), int(e["env_steps"][i]),
-                             e["wall_time"][i], e["success_mean"][i], *per])
+                             e["wall_time"][i], e["eval_success_mean"][i], *per])
     return out.getvalue()
 
 

@@ -42,14 +42,11 @@ from curious_bench.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
 from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
 from curious_bench.provenance import device_description, library_versions, peak_memory
-from curious_bench.store import Store, scalars_json, to_json
+from curious_bench.store import MODULE_RECORDS, Store, scalars_json, to_json
 
 DEFAULT_CHUNK_EPOCHS = 1
 KEEP_CHECKPOINTS = 2  # while training: the newest, and one to fall back on if it is unreadable
 HISTORY_FILE = "records.npz"  # records of the epochs done so far, next to the checkpoints
-# Per-module records (N,) per epoch that have their own store columns; other scalars go to JSON.
-MODULE_RECORDS = {"eval_success": "success_json", "competence": "competence_json",
-                  "lp": "lp_json", "selector_probs": "probs_json"}
 # Records with a column or a status of their own, not copied into metrics_json.
 OWN_FIELDS = ("epoch", "episodes", "env_steps", "eval_success_mean", "finite")
 
@@ -293,10 +290,10 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
             row = dict(trial_id=tid, epoch=int(rec["epoch"][i, e]),
                        env_steps=int(rec["env_steps"][i, e]),
                        wall_time=float(result.epoch_wall[e]),
-                       success_mean=float(rec["eval_success_mean"][i, e]),
+                       eval_success_mean=float(rec["eval_success_mean"][i, e]),
                        metrics_json=scalars_json({k: rec[k][i, e] for k in scalars}))
-            for key, column in MODULE_RECORDS.items():
-                row[column] = to_json(rec[key][i, e]) if key in rec else None
+            for key in MODULE_RECORDS:  # per-module (N,) records: column `<name>_json`
+                row[f"{key}_json"] = to_json(rec[key][i, e]) if key in rec else None
             epochs.append(row)
     return trials, epochs
 

@@ -89,8 +89,8 @@ def group_trials(study: Study, trials: list[Trial]) -> dict[tuple[str, str], lis
 def final_and_auc(trials: list[Trial]) -> tuple[np.ndarray, np.ndarray]:
     """Per seed: the last epoch's achievable success and the AUC of its curve over env steps
     (as the leaderboard computes it)."""
-    return (np.asarray([t.epochs["success_mean"][-1] for t in trials]),
-            np.asarray([stats.auc(t.epochs["success_mean"], t.epochs["env_steps"])
+    return (np.asarray([t.epochs["eval_success_mean"][-1] for t in trials]),
+            np.asarray([stats.auc(t.epochs["eval_success_mean"], t.epochs["env_steps"])
                         for t in trials]))
 
 

@@ -192,7 +192,7 @@ def time_to_competence(success, env_steps, threshold: float) -> Censored:
 def seeds_time_to_competence(trials, module: str, threshold: float) -> Censored:
     """Per trial (seed): env steps until `module`'s eval success first reached `threshold`,
     censored at its budget; NaN for a trial whose task has no such module. `trials` are
-    `store.Trial`s (anything with `module_names` and `epochs["success"]`, `["env_steps"]`)."""
+    `store.Trial`s (anything with `module_names` and `epochs["eval_success"]`, `["env_steps"]`)."""
     steps, censored = [], []
     for t in trials:
         if module not in t.module_names:
@@ -200,7 +200,7 @@ def seeds_time_to_competence(trials, module: str, threshold: float) -> Censored:
             censored.append(False)
             continue
         m = t.module_names.index(module)
-        c = time_to_competence(t.epochs["success"][:, [m]], t.epochs["env_steps"], threshold)
+        c = time_to_competence(t.epochs["eval_success"][:, [m]], t.epochs["env_steps"], threshold)
         steps.append(float(c.steps[0]))
         censored.append(bool(c.censored[0]))
     return Censored(np.asarray(steps), np.asarray(censored))

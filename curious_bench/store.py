@@ -5,8 +5,9 @@ SCHEMA_VERSION`. Opening anything else (a foreign SQLite database, a non-SQLite 
 schema) raises `StoreError` before a single byte is written. Every write is one transaction, and
 rows are keyed (trial id; trial id + epoch), so a rerun never duplicates; an ended trial
 (finished or failed) is never overwritten (a later write of it is skipped and reported).
-A version-1 store is read as it is and upgraded in place (one transaction, every row kept) the
-first time this version writes to it.
+A store of an older schema (1: no failed status; 1-2: three epochs columns named otherwise) is
+read as it is and upgraded in place (one transaction, every row kept) the first time this
+version writes to it.
 
 Tables
   trials  one row per trial (task x agent x seed): ids, protocol, config JSON, library versions,
@@ -30,8 +31,10 @@ import numpy as np
 from curious_bench.errors import UserError
 
 APPLICATION_ID = 0x43424E43  # "CBNC": curious_bench
-SCHEMA_VERSION = 2
-READABLE_VERSIONS = (1, 2)  # 1: no failed status (upgraded on the first write)
+SCHEMA_VERSION = 3
+# Older schemas are read as they are and upgraded on the first write: 1 has no 'failed'
+# status; 1 and 2 name three epochs columns otherwise (`OLD_COLUMNS`).
+READABLE_VERSIONS = (1, 2, 3)
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 _TRIALS = """
@@ -52,8 +55,8 @@ _V1_TRIAL_COLUMNS = ("trial_id, cell_id, protocol, protocol_version, task, agent
 _SCHEMA = _TRIALS.format(name="trials") + """
 CREATE TABLE epochs (
   trial_id TEXT NOT NULL REFERENCES trials(trial_id), epoch INTEGER NOT NULL,
-  env_steps INTEGER, wall_time REAL, success_mean REAL, success_json TEXT,
-  competence_json TEXT, lp_json TEXT, probs_json TEXT, metrics_json TEXT,
+  env_steps INTEGER, wall_time REAL, eval_success_mean REAL, eval_success_json TEXT,
+  competence_json TEXT, lp_json TEXT, selector_probs_json TEXT, metrics_json TEXT,
   PRIMARY KEY (trial_id, epoch)
 );
 CREATE INDEX trials_by_cell ON trials(protocol, task, agent);
@@ -64,8 +67,16 @@ TRIAL_FIELDS = ("trial_id", "cell_id", "protocol", "protocol_version", "task", "
                 "achievable_json", "n_epochs", "wall_time", "compile_time", "env_steps",
                 "peak_memory", "failed_epoch")
 ENDED = ("finished", "failed")  # a trial in either state is never run or written again
-EPOCH_FIELDS = ("trial_id", "epoch", "env_steps", "wall_time", "success_mean", "success_json",
-                "competence_json", "lp_json", "probs_json", "metrics_json")
+# One name per quantity from the training program's records to the store and back: a scalar
+# record `x` is column `x`, a per-module record `x` (N,) is column `x_json`, and both come back
+# in `Trial.epochs["x"]`; the other scalars are in `metrics_json`, back under their own names.
+SCALAR_RECORDS = ("epoch", "env_steps", "eval_success_mean")
+MODULE_RECORDS = ("eval_success", "competence", "lp", "selector_probs")
+EPOCH_FIELDS = ("trial_id", *SCALAR_RECORDS, "wall_time",
+                *(f"{k}_json" for k in MODULE_RECORDS), "metrics_json")
+# Schemas 1-2 named three of those columns otherwise (renamed by the upgrade, read as they are).
+OLD_COLUMNS = {"eval_success_mean": "success_mean", "eval_success_json": "success_json",
+              "selector_probs_json": "probs_json"}
 
 
 class StoreError(UserError):
@@ -146,19 +157,25 @@ class Store:
             raise StoreError(f"cannot write a store at {self.path}: {e}") from None
 
     def _upgrade(self) -> None:
-        """Version 1 -> 2 before the first write: the trials table gains the 'failed' status
-        and `failed_epoch` (SQLite cannot alter a CHECK, so the table is rebuilt and every row
-        copied, in one transaction with the version bump)."""
+        """An older schema is brought to this one before the first write, in one transaction
+        with the version bump, every row kept. 1 -> 2: the trials table gains the 'failed'
+        status and `failed_epoch` (SQLite cannot alter a CHECK, so the table is rebuilt and its
+        rows copied). 2 -> 3: three epochs columns take their records' names (`OLD_COLUMNS`)."""
         if self.version == SCHEMA_VERSION:
             return
+        steps = ""
+        if self.version < 2:
+            steps += (_TRIALS.format(name="trials_v2")
+                      + f"; INSERT INTO trials_v2 ({_V1_TRIAL_COLUMNS}) SELECT "
+                      f"{_V1_TRIAL_COLUMNS} FROM trials; DROP TABLE trials; ALTER TABLE "
+                      "trials_v2 RENAME TO trials; CREATE INDEX trials_by_cell ON "
+                      "trials(protocol, task, agent); ")
+        steps += "".join(f"ALTER TABLE epochs RENAME COLUMN {old} TO {new}; "
+                         for new, old in OLD_COLUMNS.items())
         self.con.execute("PRAGMA foreign_keys = OFF")  # epochs reference trials while it is rebuilt
         try:
-            self.con.executescript(
-                "BEGIN IMMEDIATE; " + _TRIALS.format(name="trials_v2")
-                + f"; INSERT INTO trials_v2 ({_V1_TRIAL_COLUMNS}) SELECT {_V1_TRIAL_COLUMNS} "
-                "FROM trials; DROP TABLE trials; ALTER TABLE trials_v2 RENAME TO trials; "
-                "CREATE INDEX trials_by_cell ON trials(protocol, task, agent); "
-                f"PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
+            self.con.executescript(f"BEGIN IMMEDIATE; {steps}"
+                                   f"PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
         except sqlite3.Error as e:
             if self.con.in_transaction:
                 self.con.execute("ROLLBACK")
@@ -258,11 +275,14 @@ class Store:
     def _epochs(self, trial_id: str) -> dict[str, np.ndarray]:
         rows = self.con.execute("SELECT * FROM epochs WHERE trial_id = ? ORDER BY epoch",
                                 [trial_id]).fetchall()
+        def column(name: str) -> str:
+            return OLD_COLUMNS.get(name, name) if self.version < 3 else name
+
         out: dict[str, np.ndarray] = {}
-        for field in ("epoch", "env_steps", "wall_time", "success_mean"):
-            out[field] = np.asarray([r[field] for r in rows], float)
-        for field, key in (("success_json", "success"), ("competence_json", "competence"),
-                           ("lp_json", "lp"), ("probs_json", "probs")):
+        for key in (*SCALAR_RECORDS, "wall_time"):
+            out[key] = np.asarray([r[column(key)] for r in rows], float)
+        for key in MODULE_RECORDS:
+            field = column(f"{key}_json")
             values = [json.loads(r[field]) if r[field] else None for r in rows]
             if values and all(v is not None for v in values):
                 out[key] = np.asarray(values, float)  # JSON null -> NaN

@@ -123,38 +123,52 @@ def test_a_failed_row_needs_its_epoch():
             store.write_results(trials, epochs)
 
 
-# The version-1 schema, as stores written before the failed status have it.
-V1_TRIALS = """CREATE TABLE trials (
+# The version-1 schema, as stores written before the failed status (and before three epochs
+# columns took their records' names) have it.
+V1_SCHEMA = """CREATE TABLE trials (
   trial_id TEXT PRIMARY KEY, cell_id TEXT NOT NULL, protocol TEXT NOT NULL,
   protocol_version INTEGER NOT NULL, task TEXT NOT NULL, agent TEXT NOT NULL,
   seed INTEGER NOT NULL, status TEXT NOT NULL CHECK (status IN ('running', 'finished')),
   config_json TEXT NOT NULL, versions_json TEXT, device TEXT, module_names_json TEXT,
   achievable_json TEXT, n_epochs INTEGER, wall_time REAL, compile_time REAL, env_steps INTEGER,
   peak_memory INTEGER, updated_at TEXT NOT NULL DEFAULT (datetime('now'))
-);"""
+);
+CREATE TABLE epochs (
+  trial_id TEXT NOT NULL REFERENCES trials(trial_id), epoch INTEGER NOT NULL,
+  env_steps INTEGER, wall_time REAL, success_mean REAL, success_json TEXT,
+  competence_json TEXT, lp_json TEXT, probs_json TEXT, metrics_json TEXT,
+  PRIMARY KEY (trial_id, epoch)
+);
+CREATE INDEX trials_by_cell ON trials(protocol, task, agent);"""
 
 
-def test_a_version_1_store_is_read_as_is_and_upgraded_on_the_first_write(tmp_path):
-    path = tmp_path / "v1.sqlite"
+def _v1_store(path, trials, epochs):
     con = sqlite3.connect(path)
-    epochs_table = st._SCHEMA.split("CREATE TABLE epochs", 1)[1]
     con.executescript(f"PRAGMA application_id = {st.APPLICATION_ID}; PRAGMA user_version = 1; "
-                      f"{V1_TRIALS} CREATE TABLE epochs {epochs_table}")
-    trials, epochs = runner.result_rows(_result((None, None)))
+                      f"{V1_SCHEMA}")
     fields = [f for f in st.TRIAL_FIELDS if f != "failed_epoch"]
     for row in trials:
         row = {**row, "status": "finished"}
         con.execute(f"INSERT INTO trials ({', '.join(fields)}) VALUES "
                     f"({', '.join('?' * len(fields))})", [row.get(k) for k in fields])
-    con.executemany(f"INSERT INTO epochs ({', '.join(st.EPOCH_FIELDS)}) VALUES "
-                    f"({', '.join('?' * len(st.EPOCH_FIELDS))})",
+    columns = [st.OLD_COLUMNS.get(f, f) for f in st.EPOCH_FIELDS]
+    con.executemany(f"INSERT INTO epochs ({', '.join(columns)}) VALUES "
+                    f"({', '.join('?' * len(columns))})",
                     [[row.get(k) for k in st.EPOCH_FIELDS] for row in epochs])
     con.commit()
     con.close()
+
+
+def test_a_version_1_store_is_read_as_is_and_upgraded_on_the_first_write(tmp_path):
+    path = tmp_path / "v1.sqlite"
+    trials, epochs = runner.result_rows(_result((None, None)))
+    _v1_store(path, trials, epochs)
     before = path.read_bytes()
     with st.Store(path, create=False) as store:  # reading leaves the file as it was
         old = store.trials()
         assert len(old) == 2 and old[0].meta["failed_epoch"] is None
+        np.testing.assert_array_equal(old[0].epochs["eval_success_mean"], [0.5] * 3)
+        assert old[0].epochs["eval_success"].shape == (3, 3)
     assert path.read_bytes() == before
     failed_trials, failed_epochs = runner.result_rows(_result((None, None, 1), n_seeds=3))
     with st.Store(path) as store:
@@ -163,4 +177,7 @@ def test_a_version_1_store_is_read_as_is_and_upgraded_on_the_first_write(tmp_pat
         assert store.con.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION
         assert len(store.trials()) == 2 and len(store.trials(status="failed")) == 1
         assert [t.epochs["epoch"].tolist() for t in store.trials()] == [[1, 2, 3]] * 2
+        assert [t.epochs["eval_success_mean"].tolist() for t in store.trials()] == [[0.5] * 3] * 2
         assert store.con.execute("PRAGMA foreign_key_check").fetchall() == []
+        columns = {r[1] for r in store.con.execute("PRAGMA table_info(epochs)")}
+        assert set(st.EPOCH_FIELDS) == columns

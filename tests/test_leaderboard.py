@@ -29,8 +29,8 @@ def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUD
                  module_names_json='["reach", "push0", "distract0"]',
                  achievable_json="[true, true, false]", env_steps=100 * n, wall_time=10.0)
     epochs = [dict(trial_id=tid, epoch=e + 1, env_steps=100 * (e + 1), wall_time=5.0 * (e + 1),
-                   success_mean=final * (e + 1) / n,
-                   success_json=to_json([*curve[e], np.nan]), metrics_json="{}")
+                   eval_success_mean=final * (e + 1) / n,
+                   eval_success_json=to_json([*curve[e], np.nan]), metrics_json="{}")
               for e in range(n)]
     store.write_results([trial], epochs)
 

@@ -56,7 +56,7 @@ def small_smoke_study() -> scaling.Study:
 
 
 def metrics(store: Store) -> list[tuple]:
-    return store.con.execute("SELECT t.task, t.agent, t.seed, e.epoch, e.success_json, "
+    return store.con.execute("SELECT t.task, t.agent, t.seed, e.epoch, e.eval_success_json, "
                              "e.metrics_json FROM epochs e JOIN trials t USING (trial_id) "
                              "ORDER BY 1, 2, 3, 4").fetchall()
 

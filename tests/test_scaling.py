@@ -44,7 +44,7 @@ def fake_trial(study, task, agent, seed, curve, wall=10.0, compile_time=4.0, ste
                 achievable_json="[true]")
     curve = np.asarray(curve, float)
     epochs = np.arange(1.0, curve.size + 1)
-    return Trial(meta, {"success_mean": curve, "success": curve[:, None], "epoch": epochs,
+    return Trial(meta, {"eval_success_mean": curve, "eval_success": curve[:, None], "epoch": epochs,
                         "env_steps": steps * epochs,
                         "wall_time": compile_time + (wall - compile_time) * epochs / curve.size})
 

@@ -17,8 +17,9 @@ def _rows(trial="t1", epochs=3, status_seed=0):
                      module_names_json='["reach", "push0", "distract0"]',
                      achievable_json="[true, true, false]", env_steps=100 * epochs)
     epoch_rows = [dict(trial_id=trial, epoch=e + 1, env_steps=100 * (e + 1), wall_time=e + 0.5,
-                       success_mean=0.1 * e, success_json=st.to_json([0.1 * e, 0.2, np.nan]),
-                       probs_json=st.to_json([1 / 3] * 3), metrics_json="{}")
+                       eval_success_mean=0.1 * e,
+                       eval_success_json=st.to_json([0.1 * e, 0.2, np.nan]),
+                       selector_probs_json=st.to_json([1 / 3] * 3), metrics_json="{}")
                   for e in range(epochs)]
     return trial_row, epoch_rows
 
@@ -43,8 +44,8 @@ def test_new_store_is_marked_and_round_trips(tmp_path):
         (t,) = s.trials("smoke")
         assert t.meta["status"] == "finished" and t.module_names[2] == "distract0"
         np.testing.assert_array_equal(t.achievable, [True, True, False])
-        np.testing.assert_allclose(t.epochs["success"][:, 0], [0.0, 0.1, 0.2])
-        assert np.isnan(t.epochs["success"][:, 2]).all()  # NaN survives as JSON null
+        np.testing.assert_allclose(t.epochs["eval_success"][:, 0], [0.0, 0.1, 0.2])
+        assert np.isnan(t.epochs["eval_success"][:, 2]).all()  # NaN survives as JSON null
         np.testing.assert_allclose(t.epochs["env_steps"], [100, 200, 300])
         assert "competence" not in t.epochs  # never recorded -> absent, not zeros
 
@@ -54,7 +55,7 @@ def test_rewrite_never_overwrites_a_finished_trial_and_running_never_demotes(tmp
     other_trial, other_epochs = _rows(epochs=4)  # same trial id, different data
     other_trial["env_steps"] = 12345
     for row in other_epochs:
-        row["success_mean"] = 0.9
+        row["eval_success_mean"] = 0.9
     with st.Store(tmp_path / "r.sqlite") as s:
         s.mark_running([trial])
         assert s.write_results([trial], epochs) == set()
@@ -64,7 +65,7 @@ def test_rewrite_never_overwrites_a_finished_trial_and_running_never_demotes(tmp
         assert s.finished(["t1"]) == {"t1"}
         (t,) = s.trials()
         assert t.meta["env_steps"] == trial["env_steps"]
-        np.testing.assert_allclose(t.epochs["success_mean"], [0.0, 0.1, 0.2])
+        np.testing.assert_allclose(t.epochs["eval_success_mean"], [0.0, 0.1, 0.2])
 
 
 def test_a_running_trial_is_replaced_by_its_finished_rows(tmp_path):

@@ -14,13 +14,17 @@ import argparse
 import sqlite3
 import sys
 
-FIELDS = ("env_steps", "success_mean", "success_json", "competence_json", "lp_json",
-          "probs_json", "metrics_json")
+FIELDS = ("env_steps", "eval_success_mean", "eval_success_json", "competence_json", "lp_json",
+          "selector_probs_json", "metrics_json")
+OLD_COLUMNS = {"eval_success_mean": "success_mean", "eval_success_json": "success_json",
+               "selector_probs_json": "probs_json"}  # schemas 1-2's names (store.OLD_COLUMNS)
 
 
 def epochs(path: str, protocol: str | None) -> dict[tuple[str, int], tuple]:
     con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-    query = (f"SELECT e.trial_id, e.epoch, {', '.join('e.' + f for f in FIELDS)} FROM epochs e "
+    old = con.execute("PRAGMA user_version").fetchone()[0] < 3
+    columns = [OLD_COLUMNS.get(f, f) if old else f for f in FIELDS]
+    query = (f"SELECT e.trial_id, e.epoch, {', '.join('e.' + c for c in columns)} FROM epochs e "
              "JOIN trials t USING (trial_id) WHERE t.status = 'finished'")
     rows = con.execute(query + (" AND t.protocol = ?" if protocol else ""),
                        [protocol] if protocol else []).fetchall()
