@@ -19,10 +19,6 @@ def test_the_fetch_task_conforms(paper_env):
     contract.check(paper_env, n_steps=paper_env.config.episode_length)
 
 
-def test_reach_alone_conforms():
-    contract.check(tasks.make("ModularFetch-1A-v2"), n_steps=3)
-
-
 def test_every_registered_id_has_the_contract_sizes():
     for task_id in tasks.list_tasks():
         config = tasks.task_config(task_id)

@@ -1,6 +1,7 @@
 """TD3, the second learner, by known answers: the twin-critic target is the smaller of the two
 target critics' values, the actor steps only every policy_delay-th update, the target policy
-noise is clipped; and it plugs into the training loop through the learner seam."""
+noise is clipped. (`tests/test_agents.py` trains every registered agent, curious-td3 included,
+end to end on the stand-in.)"""
 
 import dataclasses
 
@@ -11,7 +12,6 @@ import pytest
 from test_learner import PROBE_HIDDEN, _constant_critic, _probe_batch
 
 from curious_bench.baselines import agents, ddpg, goal_layouts, td3
-from curious_bench.tasks import standin
 
 HP = ddpg.DDPGConfig(hidden=PROBE_HIDDEN)
 
@@ -98,17 +98,3 @@ def test_curious_td3_is_curious_with_another_learner():
 def test_bad_td3_settings_are_refused():
     with pytest.raises(ValueError, match="policy_delay >= 1"):
         td3.TD3(policy_delay=0)
-
-
-def test_td3_trains_on_the_standin_through_the_seam():
-    from curious_bench.baselines import train as tr
-
-    env = standin.PointPushStandin()
-    agent = dataclasses.replace(agents.get("curious-td3"), ddpg=HP)
-    config = tr.TrainConfig(n_envs=2, n_epochs=2, cycles_per_epoch=2, n_updates=3,
-                            batch_size=16, buffer_episodes=20, n_eval=4)
-    state, records = jax.jit(tr.make_train(env, config, agent))(jax.random.key(0))
-    assert isinstance(state.learner, td3.TD3State)
-    # 2 epochs x 2 cycles x 3 updates; the actor moved on every second of them
-    assert int(state.learner.updates) == 12
-    assert np.all(np.asarray(records["finite"]))
