@@ -27,13 +27,16 @@ DIVERGING = dataclasses.replace(BASE, name="diverging-test",
 @pytest.fixture(scope="module")
 def diverged(tmp_path_factory):
     agents.register(DIVERGING, overwrite=True)
-    root = tmp_path_factory.mktemp("diverged")
-    cell = proto.CellSpec(proto.STANDIN_TASK, DIVERGING.name, (0, 1),
-                          dataclasses.replace(SMOKE.train, n_epochs=3), SMOKE.name,
-                          SMOKE.version)
-    with st.Store(root / "r.sqlite") as store:
-        (result,) = runner.run_cells([cell], store, root / "work")
-    return cell, result, root
+    try:
+        root = tmp_path_factory.mktemp("diverged")
+        cell = proto.CellSpec(proto.STANDIN_TASK, DIVERGING.name, (0, 1),
+                              dataclasses.replace(SMOKE.train, n_epochs=3), SMOKE.name,
+                              SMOKE.version)
+        with st.Store(root / "r.sqlite") as store:
+            (result,) = runner.run_cells([cell], store, root / "work")
+        yield cell, result, root
+    finally:  # other tests count the registered agents
+        agents._AGENTS._items.pop(DIVERGING.name, None)
 
 
 def test_a_diverging_run_is_stored_as_failed_at_its_epoch(diverged):

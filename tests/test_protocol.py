@@ -22,7 +22,8 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
             assert set(p.agents) == set(proto.COMPARED)
             continue
         assert "test-late-agent" in p.agents
-        expected = ({*proto.QUICK_AGENTS, extra.name} if name == "quick"
+        users = {a for a in agents.list_agents() if a not in agents.SHIPPED}
+        expected = ({*proto.QUICK_AGENTS, *users} if name == "quick"
                     else set(agents.list_agents()))
         assert set(p.agents) == expected
         assert len(p.cells()) == len(p.tasks) * len(p.agents)
