@@ -25,15 +25,18 @@ import datetime
 import json
 import os
 import pathlib
-import statistics
+import sys
 import time
 
 import jax
 import jax.numpy as jnp
 import mujoco
 
-from curious_bench import provenance, tasks
-from curious_bench.baselines import ddpg, goal_layouts, replay
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from train_throughput import timed  # noqa: E402  (median of repeats after a warm-up, shared)
+
+from curious_bench import provenance, tasks  # noqa: E402
+from curious_bench.baselines import ddpg, goal_layouts, replay  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -45,17 +48,6 @@ def parse_args(argv=None):
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", type=pathlib.Path, default=None)
     return p.parse_args(argv)
-
-
-def timed(fn, *args, repeats: int) -> float:
-    """Median seconds of `repeats` calls after one untimed warm-up."""
-    jax.block_until_ready(fn(*args))
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def layer_shapes(input_size: int, action_size: int, hidden) -> list[tuple[int, int]]:

@@ -41,6 +41,3 @@ class Registry(Generic[T]):
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._items)
-
-    def __len__(self) -> int:
-        return len(self._items)
