@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 
 from curious_bench.registry import lookup
+from curious_bench.tasks.modules import GOAL_SIZE
 
 from . import networks as nets
 from . import replay
@@ -50,14 +51,14 @@ def _modular_policy_goal(goals: jax.Array, module: jax.Array) -> jax.Array:
     return goals[module]
 
 
-MODULAR = GoalLayout("modular", lambda obs_size, n: obs_size + 4 * n, nets.features,
+MODULAR = GoalLayout("modular", lambda obs_size, n: obs_size + (1 + GOAL_SIZE) * n, nets.features,
                      _modular_policy_goal, replay.sample, nets.input_norm_update)
 
 
 # ---- flat HER ------------------------------------------------------------------------------
 
 def flat_input_size(obs_size: int, num_modules: int) -> int:
-    return obs_size + 3 * num_modules
+    return obs_size + GOAL_SIZE * num_modules
 
 
 def flat_features(norm: nets.InputNorm, obs: jax.Array, module: jax.Array,

@@ -13,6 +13,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from curious_bench.tasks.modules import GOAL_SIZE
+
 HIDDEN = (256, 256, 256)
 NORM_CLIP = 5.0  # normalised inputs are clipped to ±5 (Baselines' clip_range)
 NORM_EPS = 0.01  # std floor (Baselines' norm_eps)
@@ -106,13 +108,13 @@ class InputNorm:
 
 
 def input_norm_init(obs_size: int, num_modules: int) -> InputNorm:
-    return InputNorm(norm_init((obs_size,)), norm_init((num_modules, 3)))
+    return InputNorm(norm_init((obs_size,)), norm_init((num_modules, GOAL_SIZE)))
 
 
 def input_norm_update(norm: InputNorm, obs, module, goal) -> InputNorm:
     """obs (B, D), module (B,), goal (B, 3): each goal updates only its own module's row."""
     n = norm.num_modules
-    placed = jnp.broadcast_to(goal[:, None, :], (goal.shape[0], n, 3))
+    placed = jnp.broadcast_to(goal[:, None, :], (goal.shape[0], n, GOAL_SIZE))
     mask = jax.nn.one_hot(module, n)[:, :, None]
     return InputNorm(norm_update(norm.obs, obs), norm_update(norm.goal, placed, mask))
 

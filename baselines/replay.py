@@ -19,6 +19,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from curious_bench.tasks.modules import GOAL_SIZE
+
 HER_K = 4
 
 
@@ -73,11 +75,11 @@ class Transitions:
 
 def init(capacity: int, horizon: int, obs_size: int, num_modules: int,
          action_size: int = 4) -> ReplayBuffer:
-    c, t, n = capacity, horizon, num_modules
+    c, t, n, g = capacity, horizon, num_modules, GOAL_SIZE
     episodes = Episodes(
         obs=jnp.zeros((c, t + 1, obs_size)), actions=jnp.zeros((c, t, action_size)),
-        outcomes=jnp.zeros((c, t + 1, n, 3)), gripper=jnp.zeros((c, t + 1, 3)),
-        goals=jnp.zeros((c, t + 1, n, 3)), module=jnp.zeros((c,), jnp.int32),
+        outcomes=jnp.zeros((c, t + 1, n, g)), gripper=jnp.zeros((c, t + 1, 3)),
+        goals=jnp.zeros((c, t + 1, n, g)), module=jnp.zeros((c,), jnp.int32),
         moved=jnp.zeros((c, n), bool))
     return ReplayBuffer(episodes, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 

@@ -50,6 +50,11 @@ def trial_policy(store_path, work_dir, trial: str):
     sensor included)."""
     cell, seed = cell_of_trial(store_path, trial)
     env = tasks.make(cell.task_id)
+    return env, cell_policy(env, cell, seed, work_dir)
+
+
+def cell_policy(env, cell: CellSpec, seed: int, work_dir):
+    """The noise-free policy of `seed` in `cell`'s latest checkpoint under `work_dir`."""
     agent = agents.get(cell.agent_name)
     trainer = train.make_train(env, cell.train, agent, cell.perturbation)
     directory = pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
@@ -58,7 +63,7 @@ def trial_policy(store_path, work_dir, trial: str):
     learner = jax.tree.map(lambda x: x[cell.seeds.index(seed)], state.learner)
     policy = trainer.learner.make_policy(
         learner, trainer.obs_offset(state.epoch[cell.seeds.index(seed)]))
-    return env, lambda s: policy(s.obs, s.info["module"], s.info["goals"])
+    return lambda s: policy(s.obs, s.info["module"], s.info["goals"])
 
 
 def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_seed: int = 0):
@@ -66,11 +71,11 @@ def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_see
     the policy sees what its sensors report); returns the rendered `tasks.render.Episode`."""
     from curious_bench.tasks import render
 
-    cell, _ = cell_of_trial(store_path, trial)
-    if not hasattr(tasks.task_config(cell.task_id), "n_cubes"):
+    cell, seed = cell_of_trial(store_path, trial)
+    env = tasks.make(cell.task_id)
+    if not env.renderable:
         raise UserError(f"task {cell.task_id} has no scene to render (a stand-in task)")
-    n_modules = len(tasks.task_config(cell.task_id).modules)
-    if not 0 <= module < n_modules:
-        raise UserError(f"module must be in [0, {n_modules}), got {module}")
-    env, policy = trial_policy(store_path, work_dir, trial)
+    if not 0 <= module < env.num_modules:
+        raise UserError(f"module must be in [0, {env.num_modules}), got {module}")
+    policy = cell_policy(env, cell, seed, work_dir)
     return render.record_episode(env, policy, jax.random.PRNGKey(rollout_seed), module, out)

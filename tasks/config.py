@@ -38,9 +38,7 @@ class TaskConfig:
             raise ValueError(f"table_goal_p must be in [0, 1], got {self.table_goal_p}")
         if self.distractor_sigma < 0:
             raise ValueError(f"distractor_sigma must be >= 0, got {self.distractor_sigma}")
-        # Normalise kinds to the enum so that configs built from plain ints compare equal.
-        normalised = tuple(mod.Module(mod.Kind(m[0]), *m[1:]) for m in self.modules)
-        object.__setattr__(self, "modules", normalised)
+        object.__setattr__(self, "modules", tuple(mod.normalise(m) for m in self.modules))
         mod.validate_modules(self.modules, self.n_cubes, self.n_distractors)
 
     @property

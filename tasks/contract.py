@@ -38,6 +38,7 @@ class ModularGoalEnv(Protocol):
 
     modules: mod.ModuleArrays
     config: Any  # has episode_length, modules (the Module tuple), module_names
+    renderable: bool  # a MuJoCo scene that `tasks.render` can draw (not the stand-in)
 
     @property
     def num_modules(self) -> int: ...
@@ -97,6 +98,7 @@ def check(env: ModularGoalEnv, seed: int = 0, n_steps: int | None = None) -> Non
     dtypes of obs and info, reset/step purity (the same inputs give the same state), reward =
     compute_reward, success in {0, 1}, no termination and truncation exactly at the time limit.
     Raises AssertionError naming what broke."""
+    assert isinstance(getattr(env, "renderable", None), bool), "env does not declare renderable"
     n = env.num_modules
     T = env.config.episode_length
     n_steps = T if n_steps is None else n_steps
@@ -118,10 +120,10 @@ def check(env: ModularGoalEnv, seed: int = 0, n_steps: int | None = None) -> Non
 
 
 def _check_state(env: ModularGoalEnv, state, t: int) -> None:
-    n, info = env.num_modules, state.info
+    n, g, info = env.num_modules, mod.GOAL_SIZE, state.info
     shapes = {"obs": (state.obs.shape, (env.observation_size,)),
-              "goals": (info["goals"].shape, (n, 3)), "outcomes": (info["outcomes"].shape, (n, 3)),
-              "outcomes0": (info["outcomes0"].shape, (n, 3)), "moved": (info["moved"].shape, (n,)),
+              "goals": (info["goals"].shape, (n, g)), "outcomes": (info["outcomes"].shape, (n, g)),
+              "outcomes0": (info["outcomes0"].shape, (n, g)), "moved": (info["moved"].shape, (n,)),
               "gripper": (info["gripper"].shape, (3,)), "module": (info["module"].shape, ())}
     for name, (got, want) in shapes.items():
         assert got == want, f"step {t}: {name} has shape {got}, expected {want}"

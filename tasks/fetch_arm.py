@@ -37,6 +37,8 @@ _CUBE_CANDIDATES = 64
 class ModularFetchArm(PipelineEnv):
     """A gripper, `n_cubes` cubes in reach, `n_distractors` virtual distractors, N modules."""
 
+    renderable = True  # tasks.render draws its MuJoCo scene
+
     def __init__(self, config: TaskConfig):
         self.config = config
         self.mj_model = mujoco.MjModel.from_xml_string(

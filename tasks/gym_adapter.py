@@ -40,7 +40,7 @@ from gymnasium import spaces
 
 from .config import TaskConfig
 from .fetch_arm import ModularFetchArm
-from .modules import Kind
+from .modules import GOAL_SIZE
 from .registry import make, task_config
 
 
@@ -80,10 +80,12 @@ class GymGoalEnv(gym.Env):
         self._state = None
 
         obs_dim = self.env.observation_size + self.num_modules
-        # A fixed Stack module carries the grip site in its goals (see the module docstring).
+        # A fixed module whose success needs clearance (Stack) carries the grip site in its
+        # goals (see the module docstring).
         self._goal_carries_gripper = (self.module is not None and
-                                      config.modules[self.module].kind == Kind.STACK)
-        goal = spaces.Box(-np.inf, np.inf, (6 if self._goal_carries_gripper else 3,), np.float32)
+                                      config.modules[self.module].spec.needs_clearance)
+        size = 2 * GOAL_SIZE if self._goal_carries_gripper else GOAL_SIZE
+        goal = spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self.observation_space = spaces.Dict({
             "observation": spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32),
             "achieved_goal": goal, "desired_goal": goal})
@@ -143,7 +145,8 @@ class GymGoalEnv(gym.Env):
         desired = np.asarray(desired_goal, np.float32)
         if self._goal_carries_gripper:
             module = np.full(achieved.shape[:-1], self.module, np.int32)
-            achieved, gripper, desired = achieved[..., :3], achieved[..., 3:], desired[..., :3]
+            g = GOAL_SIZE
+            achieved, gripper, desired = achieved[..., :g], achieved[..., g:], desired[..., :g]
         elif self.module is not None and not _has_info(info):
             module = np.full(achieved.shape[:-1], self.module, np.int32)
             gripper = np.zeros(achieved.shape, np.float32)  # only Stack reads it
@@ -204,7 +207,7 @@ class GymGoalEnv(gym.Env):
         flat = infos.ravel()
         module = np.array([d["module"] for d in flat], np.int32).reshape(infos.shape)
         gripper = np.array([np.asarray(d["gripper"], np.float32) for d in flat],
-                           np.float32).reshape(infos.shape + (3,))
+                           np.float32).reshape(infos.shape + (GOAL_SIZE,))
         return module, gripper
 
 

@@ -10,6 +10,7 @@ cubes in reach, then one row per distractor.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from typing import NamedTuple
 
@@ -17,6 +18,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+
+from curious_bench.registry import Registry
 
 from . import scene
 
@@ -28,7 +31,13 @@ GOAL_Z_MAX = scene.TABLE_TOP_Z + 0.45
 MOVED_THRESHOLD = 1e-3  # an outcome "moved" when any coordinate changed by more than this
 
 
+GOAL_SIZE = 3  # every kind's goal is a position in the scene: replay, networks and spaces use it
+
+
 class Kind(enum.IntEnum):
+    """The codes of the shipped kinds. A module stores its kind's code (part of a trial's id),
+    and `KINDS` says what the code means; a new kind is one `register_kind` call."""
+
     REACH = 0
     PUSH = 1
     PICK_PLACE = 2
@@ -36,25 +45,100 @@ class Kind(enum.IntEnum):
     DISTRACT = 4
 
 
-class Module(NamedTuple):
-    """One module. `cube` is the cube (or distractor) index; `target` is Stack's lower cube."""
+# What a module's `cube` index names, and so whose position its outcome is.
+GRIP, CUBE, DISTRACTOR = "grip", "cube", "distractor"
+# How the scripted reference controller (scripted.py) pursues a kind's goal.
+SCRIPTED = ("reach", "carry", "stack", "idle")
 
-    kind: Kind
+
+@dataclasses.dataclass(frozen=True)
+class KindSpec:
+    """One row of the module-kind table: everything a kind's rules need, in one place."""
+
+    code: int  # stored in Module.kind and in every trial's config: never reuse one
+    prefix: str  # module names: prefix, then the cube index (and `on` + target for Stack)
+    entity: str  # GRIP, CUBE or DISTRACTOR: what `cube` indexes and whose position is the outcome
+    goal_z: tuple[float, float]  # goal box heights; xy is the shared table square
+    needs_target: bool = False  # a second, lower cube; the goal sits on it and follows it
+    needs_clearance: bool = False  # success also needs the gripper >= STACK_CLEARANCE * EPSILON
+    table_goals: bool = False  # TaskConfig.table_goal_p puts this share of its goals on the table
+    achievable: bool = True
+    scripted: str = "carry"  # one of SCRIPTED
+
+    def __post_init__(self):
+        if self.entity not in (GRIP, CUBE, DISTRACTOR):
+            raise ValueError(f"kind {self.prefix}: entity must be one of grip, cube, distractor, "
+                             f"not {self.entity!r}")
+        if self.scripted not in SCRIPTED:
+            raise ValueError(f"kind {self.prefix}: scripted must be one of {SCRIPTED}, "
+                             f"not {self.scripted!r}")
+        if self.needs_target and self.entity != CUBE:
+            raise ValueError(f"kind {self.prefix}: only a cube kind can sit on a target cube")
+
+    def module_name(self, m: "Module") -> str:
+        if self.entity == GRIP:
+            return self.prefix
+        on = f"on{m.target}" if self.needs_target else ""
+        return f"{self.prefix}{m.cube}{on}"
+
+
+_REST, _AIR = (scene.CUBE_REST_Z, scene.CUBE_REST_Z), (scene.CUBE_REST_Z, GOAL_Z_MAX)
+KINDS: Registry[KindSpec] = Registry("module kind")
+
+
+def register_kind(spec: KindSpec) -> KindSpec:
+    """Add a module kind; its code and prefix must be new (SPEC section 1's kinds are below)."""
+    taken = {KINDS.get(p).code: p for p in KINDS}
+    if spec.code in taken and taken[spec.code] != spec.prefix:
+        raise ValueError(f"kind code {spec.code} is already {taken[spec.code]!r}")
+    return KINDS.register(spec.prefix, spec)
+
+
+for _spec in (KindSpec(Kind.REACH, "reach", GRIP, _AIR, scripted="reach"),
+              KindSpec(Kind.PUSH, "push", CUBE, _REST),
+              KindSpec(Kind.PICK_PLACE, "pickplace", CUBE, _AIR, table_goals=True),
+              KindSpec(Kind.STACK, "stack", CUBE, _AIR, needs_target=True, needs_clearance=True,
+                       scripted="stack"),
+              KindSpec(Kind.DISTRACT, "distract", DISTRACTOR, _REST, achievable=False,
+                       scripted="idle")):
+    register_kind(_spec)
+
+
+def kind_spec(code: int) -> KindSpec:
+    """The table row of kind `code` (a ValueError naming the known codes otherwise)."""
+    for prefix in KINDS:
+        if KINDS.get(prefix).code == code:
+            return KINDS.get(prefix)
+    known = ", ".join(f"{KINDS.get(p).code} ({p})" for p in KINDS)
+    raise ValueError(f"unknown module kind {code!r}; known: {known}")
+
+
+class Module(NamedTuple):
+    """One module: a kind code, the cube (or distractor) index, and Stack's lower cube."""
+
+    kind: int
     cube: int = -1
     target: int = -1
 
     @property
+    def spec(self) -> KindSpec:
+        return kind_spec(self.kind)
+
+    @property
     def name(self) -> str:
-        if self.kind == Kind.REACH:
-            return "reach"
-        if self.kind == Kind.STACK:
-            return f"stack{self.cube}on{self.target}"
-        prefix = {Kind.PUSH: "push", Kind.PICK_PLACE: "pickplace", Kind.DISTRACT: "distract"}
-        return f"{prefix[self.kind]}{self.cube}"
+        return self.spec.module_name(self)
 
     @property
     def achievable(self) -> bool:
-        return self.kind != Kind.DISTRACT
+        return self.spec.achievable
+
+
+def normalise(m) -> Module:
+    """A module from a tuple; shipped kinds carry their `Kind` code, so configs built from
+    plain ints compare and print the same."""
+    code = int(m[0])
+    kind_spec(code)
+    return Module(Kind(code) if code in {int(k) for k in Kind} else code, *m[1:])
 
 
 def validate_modules(modules: tuple[Module, ...], n_cubes: int, n_distractors: int) -> None:
@@ -62,18 +146,18 @@ def validate_modules(modules: tuple[Module, ...], n_cubes: int, n_distractors: i
     if not modules:
         raise ValueError("a task needs at least one module")
     for m in modules:
-        kind = Kind(m.kind)
-        if kind in (Kind.PUSH, Kind.PICK_PLACE, Kind.STACK) and not 0 <= m.cube < n_cubes:
+        spec = m.spec
+        if spec.entity == CUBE and not 0 <= m.cube < n_cubes:
             raise ValueError(f"module {m.name} names cube {m.cube}, but the task has "
                              f"{n_cubes} cube(s) in reach (indices 0..{n_cubes - 1})")
-        if kind == Kind.STACK:
+        if spec.needs_target:
             if n_cubes < 2:
-                raise ValueError(f"module {m.name}: Stack needs at least 2 cubes, the task has "
-                                 f"{n_cubes}")
+                raise ValueError(f"module {m.name}: {spec.prefix.capitalize()} needs at least 2 "
+                                 f"cubes, the task has {n_cubes}")
             if not 0 <= m.target < n_cubes or m.target == m.cube:
                 raise ValueError(f"module {m.name}: the lower cube must be another existing "
                                  f"cube (0..{n_cubes - 1}, not {m.cube})")
-        if kind == Kind.DISTRACT and not 0 <= m.cube < n_distractors:
+        if spec.entity == DISTRACTOR and not 0 <= m.cube < n_distractors:
             raise ValueError(f"module {m.name} names distractor {m.cube}, but the task has "
                              f"{n_distractors} distractor(s)")
     names = [m.name for m in modules]
@@ -83,14 +167,19 @@ def validate_modules(modules: tuple[Module, ...], n_cubes: int, n_distractors: i
 
 @struct.dataclass
 class ModuleArrays:
-    """The module set as arrays, for jit. Leaves have a leading axis of N modules."""
+    """The module set as arrays, for jit. Leaves have a leading axis of N modules; the flags are
+    the kind table's columns, so traced code never compares kind codes."""
 
-    kind: jax.Array  # (N,) int32
+    kind: jax.Array  # (N,) int32 kind code
     source: jax.Array  # (N,) int32: entity row whose position is the module's outcome
-    target: jax.Array  # (N,) int32: entity row of Stack's lower cube (0 otherwise)
-    goal_low: jax.Array  # (N, 3)
-    goal_high: jax.Array  # (N, 3)
+    target: jax.Array  # (N,) int32: entity row of the lower cube (0 without one)
+    goal_low: jax.Array  # (N, GOAL_SIZE)
+    goal_high: jax.Array  # (N, GOAL_SIZE)
     achievable: jax.Array  # (N,) bool
+    on_target: jax.Array  # (N,) bool: the goal sits on the target cube and follows it
+    needs_clearance: jax.Array  # (N,) bool
+    table_goals: jax.Array  # (N,) bool
+    scripted: jax.Array  # (N,) int32 index into SCRIPTED
 
     @property
     def num_modules(self) -> int:
@@ -100,23 +189,29 @@ class ModuleArrays:
 def module_arrays(modules: tuple[Module, ...], n_cubes: int) -> ModuleArrays:
     gx, gy, _ = scene.GRIPPER_START
     r = GOAL_XY_RANGE
+    first_row = {GRIP: lambda m: 0, CUBE: lambda m: 1 + m.cube,
+                 DISTRACTOR: lambda m: 1 + n_cubes + m.cube}
     rows = []
     for m in modules:
-        kind = Kind(m.kind)
-        source = {Kind.REACH: 0, Kind.DISTRACT: 1 + n_cubes + m.cube}.get(kind, 1 + m.cube)
-        z_hi = scene.CUBE_REST_Z if kind in (Kind.PUSH, Kind.DISTRACT) else GOAL_Z_MAX
-        target = 1 + m.target if kind == Kind.STACK else 0
-        rows.append((int(kind), source, target, (gx - r, gy - r, scene.CUBE_REST_Z),
-                     (gx + r, gy + r, z_hi), m.achievable))
-    kind, source, target, low, high, ach = zip(*rows)
+        spec = m.spec
+        z_lo, z_hi = spec.goal_z
+        rows.append((int(spec.code), first_row[spec.entity](m),
+                     1 + m.target if spec.needs_target else 0,
+                     (gx - r, gy - r, z_lo), (gx + r, gy + r, z_hi), spec.achievable,
+                     spec.needs_target, spec.needs_clearance, spec.table_goals,
+                     SCRIPTED.index(spec.scripted)))
+    (kind, source, target, low, high, ach, on_target, clearance, table,
+     scripted) = zip(*rows)
     return ModuleArrays(
         kind=jnp.asarray(kind, jnp.int32), source=jnp.asarray(source, jnp.int32),
         target=jnp.asarray(target, jnp.int32), goal_low=jnp.asarray(np.array(low), jnp.float32),
-        goal_high=jnp.asarray(np.array(high), jnp.float32), achievable=jnp.asarray(ach))
+        goal_high=jnp.asarray(np.array(high), jnp.float32), achievable=jnp.asarray(ach),
+        on_target=jnp.asarray(on_target), needs_clearance=jnp.asarray(clearance),
+        table_goals=jnp.asarray(table), scripted=jnp.asarray(scripted, jnp.int32))
 
 
 def sample_goals(rng: jax.Array, arrays: ModuleArrays) -> jax.Array:
-    """One goal per module, (N, 3): g ~ U(-1, 1)^3 mapped into each module's goal box."""
+    """One goal per module, (N, GOAL_SIZE): g ~ U(-1, 1)^3 mapped into each module's goal box."""
     u = jax.random.uniform(rng, arrays.goal_low.shape, minval=-1.0, maxval=1.0)
     mid = 0.5 * (arrays.goal_low + arrays.goal_high)
     half = 0.5 * (arrays.goal_high - arrays.goal_low)
@@ -124,10 +219,10 @@ def sample_goals(rng: jax.Array, arrays: ModuleArrays) -> jax.Array:
 
 
 def put_on_table(rng: jax.Array, goals: jax.Array, arrays: ModuleArrays, p: float) -> jax.Array:
-    """With probability `p`, independently per Pick&Place module, its goal's height becomes the
-    resting cube height (FetchPickAndPlace puts half its goals on the table: an all-air goal
-    space is a hard exploration problem for HER on its own)."""
-    on_table = (jax.random.uniform(rng, goals.shape[:1]) < p) & (arrays.kind == Kind.PICK_PLACE)
+    """With probability `p`, independently per table-goal module (Pick&Place), its goal's height
+    becomes the resting cube height (FetchPickAndPlace puts half its goals on the table: an
+    all-air goal space is a hard exploration problem for HER on its own)."""
+    on_table = (jax.random.uniform(rng, goals.shape[:1]) < p) & arrays.table_goals
     return goals.at[:, 2].set(jnp.where(on_table, scene.CUBE_REST_Z, goals[:, 2]))
 
 
@@ -137,22 +232,23 @@ def outcomes(arrays: ModuleArrays, entities: jax.Array) -> jax.Array:
 
 
 def track_goals(arrays: ModuleArrays, goals: jax.Array, entities: jax.Array) -> jax.Array:
-    """Stack goals follow the lower cube: its position + one cube height, re-read every step."""
+    """Goals on a target cube (Stack) follow it: its position + one cube height, re-read every
+    step."""
     stack_goal = entities[arrays.target] + jnp.array([0.0, 0.0, STACK_HEIGHT])
-    return jnp.where((arrays.kind == Kind.STACK)[:, None], stack_goal, goals)
+    return jnp.where(arrays.on_target[:, None], stack_goal, goals)
 
 
 def compute_reward(arrays: ModuleArrays, module: jax.Array, achieved: jax.Array,
                    goal: jax.Array, gripper: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Sparse reward (0 success, -1 otherwise) and success for module ids `module`.
 
-    Batched by broadcasting: `module` has shape B, `achieved`, `goal`, `gripper` shape B + (3,).
+    Batched by broadcasting: `module` has shape B, `achieved`, `goal`, `gripper` shape
+    B + (GOAL_SIZE,).
     This is the one reward both `step` and hindsight relabelling call.
     """
     close = jnp.linalg.norm(achieved - goal, axis=-1) < EPSILON
     clear = jnp.linalg.norm(gripper - goal, axis=-1) >= STACK_CLEARANCE * EPSILON
-    is_stack = arrays.kind[module] == Kind.STACK
-    success = close & (clear | ~is_stack)
+    success = close & (clear | ~arrays.needs_clearance[module])
     return success.astype(jnp.float32) - 1.0, success
 
 

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from . import scene
-from .modules import Kind
+from .modules import CUBE, GRIP
 
 DEFAULT_GL = "egl"
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 320, 240
@@ -140,12 +140,11 @@ class SceneRenderer:
         self._finalizer = weakref.finalize(self, self.renderer.close)
 
     def _module_rgba(self, m) -> tuple[float, ...]:
-        kind = Kind(m.kind)
-        if kind == Kind.REACH:
+        entity = m.spec.entity
+        if entity == GRIP:
             rgb = _REACH_RGBA
         else:
-            name = f"cube{m.cube}" if kind != Kind.DISTRACT else None
-            geom = (self.model.geom(name).id if name else
+            geom = (self.model.geom(f"cube{m.cube}").id if entity == CUBE else
                     self.model.body_geomadr[self.model.body(f"distractor{m.cube}").id])
             rgb = tuple(self.model.geom_rgba[geom][:3])
         return (*rgb, GOAL_ALPHA)

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from . import scene
 from .fetch_arm import MAX_DISPLACEMENT, ModularFetchArm
-from .modules import Kind
+from .modules import SCRIPTED
 
 OPEN, CLOSE = 1.0, -1.0
 _HOVER = 0.06  # approach height above a cube / a stack goal
@@ -29,7 +29,7 @@ def _move_towards(grip, target, speed=1.0):
 def scripted_action(env: ModularFetchArm, state) -> jax.Array:
     info = state.info
     m = info["module"]
-    kind = env.modules.kind[m]
+    strategy = env.modules.scripted[m]
     grip = info["gripper"]
     goal = info["goals"][m]
     cube = info["outcomes"][m]
@@ -71,8 +71,8 @@ def scripted_action(env: ModularFetchArm, state) -> jax.Array:
     stack = jnp.where(placed, release, jnp.where(held, stack_carry, grasp))
 
     idle = act(grip, OPEN)  # distractors: nothing to do
-    return jnp.select([kind == Kind.REACH, kind == Kind.STACK, kind == Kind.DISTRACT],
-                      [reach, stack, idle], carry)
+    by_strategy = {"reach": reach, "carry": carry, "stack": stack, "idle": idle}
+    return jnp.stack([by_strategy[name] for name in SCRIPTED])[strategy]
 
 
 def scripted_episode(env: ModularFetchArm, rng: jax.Array, module) -> tuple:

@@ -67,6 +67,8 @@ class StandinState:
 class PointPushStandin:
     """Reach / Push(cube 0) / Distract(0) on a point mass; every op is a few vector ops."""
 
+    renderable = False  # no MuJoCo scene
+
     def __init__(self, config: StandinConfig = StandinConfig()):
         self.config = config
         self.modules = mod.module_arrays(config.modules, n_cubes=1)
