@@ -6,7 +6,6 @@ Every bad input (a `curious_bench.errors.UserError`) exits with status 2 and one
 
 from __future__ import annotations
 
-import dataclasses
 import pathlib
 import sys
 from typing import Literal
@@ -52,12 +51,11 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
         raise CliError("zero seeds: a run needs at least one seed")
     budget = {k: v for k, v in budget.items() if v is not None}
     try:
-        train = dataclasses.replace(base.train, **budget) if budget else base.train
+        return base.cells(tasks, agents, seeds, **budget)
+    except UserError:  # a cell's own validation: already one line for the user
+        raise
     except ValueError as e:  # TrainConfig's own rules (e.g. the buffer must hold one cycle)
         raise CliError(f"bad budget override: {e}") from None
-    name = proto.custom_name(base, train) if budget else base.name
-    return [proto.CellSpec(t, a, seeds, train, name, base.version, base.perturbation)
-            for t in (tasks or base.tasks) for a in (agents or base.agents)]
 
 
 def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
@@ -68,7 +66,8 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
         chunk_epochs: int | None = None, n_epochs: int | None = None,
         cycles_per_epoch: int | None = None, n_updates: int | None = None,
         n_envs: int | None = None, batch_size: int | None = None,
-        buffer_episodes: int | None = None, n_eval: int | None = None) -> None:
+        buffer_episodes: int | None = None, n_eval: int | None = None,
+        host_devices: int = 1) -> None:
     """Run a protocol (every task x agent x seed), or a part of it, into the results store.
 
     Finished trials already in the store are skipped; unfinished cells resume from their last
@@ -99,15 +98,21 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
         batch_size: override the minibatch size (must fit in the buffer's transitions).
         buffer_episodes: override the replay buffer size in episodes.
         n_eval: override evaluation rollouts per epoch.
+        host_devices: with local: CPU devices XLA splits a cell's seeds over (1: one device, as
+            every committed result; 2 on 2 cores trains 5 seeds about 1.4x faster, with other
+            float rounding: the same trials, not the same bits, see README "Throughput").
     """
-    from curious_bench import executors, runner
+    from curious_bench import executors, runner, seed_sharding
     from curious_bench.store import Store
 
     budget = dict(n_epochs=n_epochs, cycles_per_epoch=cycles_per_epoch, n_updates=n_updates,
                   n_envs=n_envs, batch_size=batch_size, buffer_episodes=buffer_episodes,
                   n_eval=n_eval)
-    check_at_least(1, chunk_epochs=chunk_epochs, **budget)
+    check_at_least(1, chunk_epochs=chunk_epochs, host_devices=host_devices, **budget)
     check_at_least(0, max_retries=max_retries, num_cpus=num_cpus, num_gpus=num_gpus)
+    if host_devices != 1 and executor != "local":
+        raise CliError("--host-devices applies to the local executor")
+    seed_sharding.request_host_devices(host_devices)
     cells = select_cells(protocol, task, agent, seeds, n_seeds, budget)
     if chunk_epochs is None:
         from curious_bench import protocol as proto

@@ -15,10 +15,8 @@ statistics are over the finished seeds. The per-epoch records behind the tables 
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import html
-import io
 import json
 import pathlib
 from collections import defaultdict
@@ -30,6 +28,7 @@ from curious_bench import figures, stats
 from curious_bench.errors import UserError
 from curious_bench.protocol import DEFAULT_BASELINE, budget_digest
 from curious_bench.store import Store, Trial
+from curious_bench.tables import csv_text, markdown_table
 
 DEFAULT_OUT = "leaderboard"
 NO_BASELINE = stats.NO_BASELINE
@@ -311,10 +310,9 @@ def _headline(title: str, rows: list[Row]) -> Headline:
 
 
 def headline_markdown(headline: Headline, baseline: str = DEFAULT_BASELINE) -> list[str]:
-    lines = [f"## {headline.title}", "", "| task | " + " | ".join(headline.agents) + " |",
-             "|---|" + "---|" * len(headline.agents)]
-    lines += ["| " + " | ".join([task, *("<br>".join(c) for c in cells)]) + " |"
-              for task, cells in headline.rows]
+    lines = [f"## {headline.title}", ""] + markdown_table(
+        ["task", *headline.agents],
+        ([task, *("<br>".join(c) for c in cells)] for task, cells in headline.rows))
     return lines + ["", f"Marks against `{baseline}`: ▲ better, ▼ worse (one-tailed "
                         "Mann-Whitney U over seeds, alpha 0.01); times are median env steps, "
                         "`>N` censored (see the notes above).", ""]
@@ -324,18 +322,15 @@ def to_markdown(rows: list[Row], baseline: str) -> str:
     lines = ["# curious_bench leaderboard", "", notes(baseline), ""]
     for headline in headlines(rows):
         lines += headline_markdown(headline, baseline)
-    lines += ["## Every row (all protocol versions and budgets)", "",
-              "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    lines += ["| " + " | ".join(_cells(r)) + " |" for r in rows]
+    lines += ["## Every row (all protocol versions and budgets)", ""]
+    lines += markdown_table(COLUMNS, (_cells(r) for r in rows))
     return "\n".join(lines) + "\n"
 
 
 def to_csv(rows: list[Row]) -> str:
     """Machine-readable: one column per number (CIs and marks separate)."""
-    out = io.StringIO()
-    writer = csv.writer(out)
     modules = sorted({m for r in rows for m in r.modules})
-    writer.writerow(["protocol", "protocol_version", "budget", "task", "agent", "seeds", "final",
+    header = (["protocol", "protocol_version", "budget", "task", "agent", "seeds", "final",
                      "final_ci95_t", "final_iqm",
                      "final_iqm_lo", "final_iqm_hi", "final_mark", "auc", "auc_ci95_t",
                      "auc_mark", *[f"final_{m}" for m in modules],
@@ -344,36 +339,33 @@ def to_csv(rows: list[Row]) -> str:
                        for part in ("", "_censored", "_mark")],
                      "env_steps", "cell_wall_time_s", "device", "failed_seeds",
                      "failed_epochs"])
-    for r in rows:
+
+    def line(r: Row) -> list:
         times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
                  for v in r.times.get((m, h), ("", "", ""))]
-        writer.writerow([r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final,
-                         r.final_ci, r.final_iqm, *r.final_iqm_ci, r.final_mark, r.auc,
-                         r.auc_ci, r.auc_mark,
-                         *[r.modules.get(m, "") for m in modules], *times, r.env_steps,
-                         r.wall_time, r.device, len(r.failed_epochs),
-                         " ".join(map(str, r.failed_epochs))])
-    return out.getvalue()
+        return [r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final, r.final_ci,
+                r.final_iqm, *r.final_iqm_ci, r.final_mark, r.auc, r.auc_ci, r.auc_mark,
+                *[r.modules.get(m, "") for m in modules], *times, r.env_steps, r.wall_time,
+                r.device, len(r.failed_epochs), " ".join(map(str, r.failed_epochs))]
+
+    return csv_text(header, map(line, rows))
 
 
 def records_csv(trials: list[Trial]) -> str:
     """Every stored epoch of every trial: the records behind the tables."""
-    out = io.StringIO()
-    writer = csv.writer(out)
-    writer.writerow(["protocol", "protocol_version", "task", "agent", "seed", "trial_id", "epoch",
-                     "env_steps",
-                     "wall_time_s", "eval_success_mean", "eval_success", "competence", "lp",
-                     "selector_probs"])
-    for t in trials:
-        e = t.epochs
+    per_module = ("eval_success", "competence", "lp", "selector_probs")
+    header = ["protocol", "protocol_version", "task", "agent", "seed", "trial_id", "epoch",
+              "env_steps", "wall_time_s", "eval_success_mean", *per_module]
+
+    def lines(t: Trial):
+        e, m = t.epochs, t.meta
         for i in range(e["epoch"].shape[0]):
-            per = [" ".join(f"{v:.4g}" for v in e[k][i]) if k in e else ""
-                   for k in ("eval_success", "competence", "lp", "selector_probs")]
-            writer.writerow([t.meta["protocol"], t.meta["protocol_version"], t.meta["task"],
-                             t.meta["agent"], t.meta["seed"],
-                             t.meta["trial_id"], int(e["epoch"][i]), int(e["env_steps"][i]),
-                             e["wall_time"][i], e["eval_success_mean"][i], *per])
-    return out.getvalue()
+            per = [" ".join(f"{v:.4g}" for v in e[k][i]) if k in e else "" for k in per_module]
+            yield [m["protocol"], m["protocol_version"], m["task"], m["agent"], m["seed"],
+                   m["trial_id"], int(e["epoch"][i]), int(e["env_steps"][i]), e["wall_time"][i],
+                   e["eval_success_mean"][i], *per]
+
+    return csv_text(header, (row for t in trials for row in lines(t)))
 
 
 def _html_table(header, rows) -> str:

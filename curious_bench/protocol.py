@@ -136,11 +136,18 @@ class Protocol:
         """The scaling study's short name (`reduced` for `scaling-reduced`), None otherwise."""
         return self.name.removeprefix(STUDY_PREFIX) if self.points else None
 
-    def cells(self) -> list["CellSpec"]:
-        """One cell per (task, agent); the cell's seeds run vmapped in one program."""
-        return [CellSpec(t, a, self.seeds, self.train, self.name, self.version,
-                         self.perturbation)
-                for t in self.tasks for a in self.agents]
+    def cells(self, tasks: tuple[str, ...] | None = None, agents: tuple[str, ...] | None = None,
+              seeds: tuple[int, ...] | None = None, **budget) -> list["CellSpec"]:
+        """One cell per (task, agent), narrowed to `tasks`/`agents`/`seeds` when given; the
+        cell's seeds run vmapped in one program. Budget fields given in `budget` override the
+        protocol's: such a run is not the protocol any more and is named
+        `<protocol>-custom-<budget hash>`, so it never shares a leaderboard row (a bad
+        override raises TrainConfig's ValueError)."""
+        train = dataclasses.replace(self.train, **budget) if budget else self.train
+        name = custom_name(self, train) if budget else self.name
+        seeds = self.seeds if seeds is None else tuple(seeds)
+        return [CellSpec(t, a, seeds, train, name, self.version, self.perturbation)
+                for t in (tasks or self.tasks) for a in (agents or self.agents)]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -322,10 +329,4 @@ def cell_id(cell: CellSpec) -> str:
 def single_cell(task_id: str, agent_name: str, seeds: tuple[int, ...],
                 protocol: str = "smoke", **budget: int) -> CellSpec:
     """A one-off cell on a protocol's budget, with fields of the budget overridden."""
-    base = get_protocol(protocol)
-    if not budget:
-        return CellSpec(task_id, agent_name, tuple(seeds), base.train, base.name, base.version)
-    # An overridden budget is not the protocol any more: keep it out of the protocol's tables.
-    train = dataclasses.replace(base.train, **budget)
-    return CellSpec(task_id, agent_name, tuple(seeds), train, custom_name(base, train),
-                    base.version)
+    return get_protocol(protocol).cells((task_id,), (agent_name,), tuple(seeds), **budget)[0]

@@ -25,30 +25,15 @@ peak memory) and their figures.
 
 from __future__ import annotations
 
-import csv
-import io
 import pathlib
 
 import numpy as np
 
 from curious_bench import stats
-from curious_bench.protocol import (  # noqa: F401  (the series' names, for callers)
-    ACHIEVABLE,
-    DEFAULT_BASELINE,
-    DISTRACTORS,
-    Point,
-    Protocol,
-    achievable_point,
-    distractor_point,
-    get_protocol,
-    list_protocols,
-)
+from curious_bench.protocol import Protocol, get_protocol, list_protocols
 from curious_bench.registry import lookup
 from curious_bench.store import Store, Trial
-
-# The study definitions live with the protocols (one registry, one experiment definition).
-Study = Protocol
-BASELINE = DEFAULT_BASELINE
+from curious_bench.tables import csv_text, markdown_table
 
 
 def _studies() -> dict[str, Protocol]:
@@ -65,7 +50,7 @@ def get_study(name: str) -> Protocol:
     return lookup("scaling study", name, _studies())
 
 
-def run(study: Study, store: Store, work_dir: str, executor=None, **kwargs):
+def run(study: Protocol, store: Store, work_dir: str, executor=None, **kwargs):
     """Run the study's unfinished cells (`runner.run_cells`: skip finished, store as they come)."""
     from curious_bench.runner import run_cells
 
@@ -74,7 +59,7 @@ def run(study: Study, store: Store, work_dir: str, executor=None, **kwargs):
 
 
 # -- aggregation: the store's trials -> table rows (pure) ---------------------------------------
-def group_trials(study: Study, trials: list[Trial]) -> dict[tuple[str, str], list[Trial]]:
+def group_trials(study: Protocol, trials: list[Trial]) -> dict[tuple[str, str], list[Trial]]:
     """(task, agent) -> its finished seeds' trials, for this study's cells only."""
     wanted = {(c.task_id, c.agent_name) for c in study.cells()}
     groups: dict[tuple[str, str], list[Trial]] = {}
@@ -102,9 +87,6 @@ def _time_entry(mine: stats.Censored, base: stats.Censored | None, is_base: bool
                 mark="" if is_base else stats.time_mark(mine, base))
 
 
-NO_BASELINE = stats.NO_BASELINE
-
-
 def _failed_row(point, agent: str, n_failed: int) -> dict:
     """A (point, agent) whose every seed diverged: no statistics, only that it failed."""
     nan, mark = float("nan"), "failed"
@@ -115,7 +97,7 @@ def _failed_row(point, agent: str, n_failed: int) -> dict:
                 auc_ci=nan, auc_mark=mark, **times)
 
 
-def result_rows(study: Study, trials: list[Trial], failed: list[Trial] = ()) -> list[dict]:
+def result_rows(study: Protocol, trials: list[Trial], failed: list[Trial] = ()) -> list[dict]:
     """One row per (series point, agent): final success and AUC with 95 % CIs and marks, over
     the finished seeds; `failed` counts the seeds whose training diverged (stored as failed)."""
     groups, rows = group_trials(study, trials), []
@@ -169,7 +151,7 @@ def steps_per_second(trials: list[Trial]) -> float:
     return float(meta["env_steps"] * n_seeds / run_time) if run_time > 0 else float("nan")
 
 
-def cost_rows(study: Study, trials: list[Trial]) -> list[dict]:
+def cost_rows(study: Protocol, trials: list[Trial]) -> list[dict]:
     """One row per (series point, agent): cost of the cell (its seeds share one program)."""
     groups, rows = group_trials(study, trials), []
     for p in study.points:
@@ -188,7 +170,7 @@ def cost_rows(study: Study, trials: list[Trial]) -> list[dict]:
     return rows
 
 
-def tables(study: Study, store: Store) -> tuple[list[dict], list[dict]]:
+def tables(study: Protocol, store: Store) -> tuple[list[dict], list[dict]]:
     """(result rows, cost rows) from the store's trials of the study's protocol (finished;
     failed ones are counted in the result rows)."""
     trials = store.trials(study.name)
@@ -211,11 +193,7 @@ def _fmt(value) -> str:
 
 
 def to_csv(rows: list[dict], columns: tuple[str, ...]) -> str:
-    out = io.StringIO()
-    writer = csv.DictWriter(out, fieldnames=columns, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows({k: _fmt(r[k]) for k in columns} for r in rows)
-    return out.getvalue()
+    return csv_text(columns, ([_fmt(r[k]) for k in columns] for r in rows))
 
 
 def _seeds(row: dict) -> str:
@@ -223,25 +201,27 @@ def _seeds(row: dict) -> str:
     return f"{row['seeds']}" + (f" + {row['failed']} failed" if row["failed"] else "")
 
 
-def results_markdown(study: Study, rows: list[dict]) -> str:
+def results_markdown(study: Protocol, rows: list[dict]) -> str:
     """Final and AUC success as mean ± 95 % CI over seeds, with Mann-Whitney marks."""
     module = study.competence_module
-    head = (f"| series | modules | task | agent | seeds | final success | AUC | {module}: env "
-            f"steps to 0.5 | {module}: env steps to 0.9 |\n"
-            "|---|---|---|---|---|---|---|---|---|\n")
-    body = "".join(
-        f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {_seeds(r)} | "
-        + ("failed: every seed diverged | | | |\n" if r["seeds"] == 0 else
-           f"{r['final']:.3f} ± {r['final_ci']:.3f} {r['final_mark']} | "
-           f"{r['auc']:.3f} ± {r['auc_ci']:.3f} {r['auc_mark']} | "
-           f"{stats.format_time(r['t50'], r['t50_censored'])} {r['t50_mark']} | "
-           f"{stats.format_time(r['t90'], r['t90_censored'])} {r['t90_mark']} |\n")
-        for r in rows)
+    header = ["series", "modules", "task", "agent", "seeds", "final success", "AUC",
+              f"{module}: env steps to 0.5", f"{module}: env steps to 0.9"]
+
+    def cells(r: dict) -> list[str]:
+        head = [r["series"], r["n_modules"], f"`{r['task']}`", r["agent"], _seeds(r)]
+        if r["seeds"] == 0:
+            return head + ["failed: every seed diverged", "", "", ""]
+        return head + [f"{r['final']:.3f} ± {r['final_ci']:.3f} {r['final_mark']}",
+                       f"{r['auc']:.3f} ± {r['auc_ci']:.3f} {r['auc_mark']}",
+                       f"{stats.format_time(r['t50'], r['t50_censored'])} {r['t50_mark']}",
+                       f"{stats.format_time(r['t90'], r['t90_censored'])} {r['t90_mark']}"]
+
+    body = "\n".join(markdown_table(header, map(cells, rows))) + "\n"
     note = (f"\n± is the {stats.SEED_CI} (t(0.975, n - 1) standard errors). ▲ / ▼: better "
             f"/ worse than `{study.baseline}` on the same task, one-tailed Mann-Whitney U, alpha "
             f"{stats.ALPHA}; no mark: tested, no significant difference; {stats.NOT_TESTABLE}: "
             f"too few seeds for alpha = {stats.ALPHA} (even complete separation gives p >= "
-            f"alpha); {NO_BASELINE}: `{study.baseline}` has no finished trials on that task. "
+            f"alpha); {stats.NO_BASELINE}: `{study.baseline}` has no finished trials on that task. "
             f"AUC: the time-average of the achievable success curve over env steps. Env steps "
             f"to 0.5 / 0.9: until `{module}`'s evaluation success first reached it, median over "
             f"seeds; `>N`: censored (half the seeds or more never got there in the N env steps "
@@ -249,17 +229,16 @@ def results_markdown(study: Study, rows: list[dict]) -> str:
             f"counting as later than every observed one. `+ k failed`: k seeds whose training "
             f"diverged (stored as failed, not counted in the statistics; all failed: `failed`)."
             f"\n")
-    return head + body + note
+    return body + note
 
 
 def cost_markdown(rows: list[dict]) -> str:
-    head = ("| series | modules | task | agent | seeds | env steps/s | compile s | wall s | "
-            "peak memory so far MiB (process or device) | device |\n"
-            "|---|---|---|---|---|---|---|---|---|---|\n")
-    body = "".join(
-        f"| {r['series']} | {r['n_modules']} | `{r['task']}` | {r['agent']} | {r['seeds']} | "
-        f"{r['env_steps_per_s']:.0f} | {r['compile_s']:.1f} | {r['wall_s']:.1f} | "
-        f"{_fmt(r['peak_memory_mib'])} | {r['device']} |\n" for r in rows)
+    header = ["series", "modules", "task", "agent", "seeds", "env steps/s", "compile s", "wall s",
+              "peak memory so far MiB (process or device)", "device"]
+    body = "\n".join(markdown_table(header, (
+        [r["series"], r["n_modules"], f"`{r['task']}`", r["agent"], r["seeds"],
+         f"{r['env_steps_per_s']:.0f}", f"{r['compile_s']:.1f}", f"{r['wall_s']:.1f}",
+         _fmt(r["peak_memory_mib"]), r["device"]] for r in rows))) + "\n"
     note = ("\nenv steps/s: training env steps of all the cell's seeds (vmapped in one program) "
             "per second of wall time from the first to the last epoch (compilation excluded; "
             "learner updates, evaluation and checkpoints included). Compile s: this call's "
@@ -267,10 +246,10 @@ def cost_markdown(rows: list[dict]) -> str:
             "device's peak where it reports one, else the peak RSS of the process that ran the "
             "cell since it started, so a cell run after others in one process reports at least "
             "their peak.\n")
-    return head + body + note
+    return body + note
 
 
-def write_outputs(study: Study, store: Store, out_dir: str | pathlib.Path,
+def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
                   command: str = "") -> list[pathlib.Path]:
     """results.{md,csv}, cost.{md,csv}, results.png and cost.png in `out_dir`."""
     from curious_bench import scaling_figures

@@ -9,6 +9,7 @@ import sys
 import pytest
 import ray
 
+from curious_bench import protocol as proto
 from curious_bench import ray_executor, scaling
 from curious_bench.baselines.agents import PLUGIN_ENV
 from curious_bench.errors import UserError
@@ -48,11 +49,11 @@ def executor():
     assert not ray.is_initialized()  # the head this test started is gone
 
 
-def small_smoke_study() -> scaling.Study:
+def small_smoke_study() -> proto.Protocol:
     """The smoke study cut to 2 cells (Ray workers start slowly on 2 cores): 1 and 2 modules."""
     smoke = scaling.get_study("smoke")
-    points = tuple(p for p in smoke.points if p.series == scaling.ACHIEVABLE)
-    return dataclasses.replace(smoke, points=points, agents=(scaling.BASELINE,))
+    points = tuple(p for p in smoke.points if p.series == proto.ACHIEVABLE)
+    return dataclasses.replace(smoke, points=points, agents=(proto.DEFAULT_BASELINE,))
 
 
 def metrics(store: Store) -> list[tuple]:

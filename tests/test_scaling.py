@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from curious_bench import protocol as proto
 from curious_bench import scaling, stats, tasks
 from curious_bench.cli import main as cli_main
 from curious_bench.store import Trial
@@ -25,7 +26,7 @@ def test_fetch_studies_reach_sixteen_and_ten_modules_and_full_goes_to_the_end():
     # alpha = 0.01 (3 vs 3 never can).
     for name, top in (("reduced", (16, 10)), ("full", (16, 13))):
         study = scaling.get_study(name)
-        for series, most in zip((scaling.DISTRACTORS, scaling.ACHIEVABLE), top):
+        for series, most in zip((proto.DISTRACTORS, proto.ACHIEVABLE), top):
             counts = [p.n_modules for p in study.points if p.series == series]
             assert max(counts) == most and all(p.task_id.startswith("ModularFetch-")
                                                for p in study.points)
@@ -56,14 +57,14 @@ def test_tables_give_means_cis_marks_and_cost():
     strong = [rng.uniform(0.7, 0.9, 3) for _ in study.seeds]
     weak = [rng.uniform(0.0, 0.2, 3) for _ in study.seeds]
     trials = ([fake_trial(study, point.task_id, "curious", s, c) for s, c in enumerate(strong)]
-              + [fake_trial(study, point.task_id, scaling.BASELINE, s, c)
+              + [fake_trial(study, point.task_id, proto.DEFAULT_BASELINE, s, c)
                  for s, c in enumerate(weak)]
               + [fake_trial(study, "PointPush-Standin-1A-v1", "curious", 99, [1.0])])  # not a seed
     rows = scaling.result_rows(study, trials)
     # The 2-module stand-in is a point of both series: the same cells appear in each.
     assert [(r["series"], r["agent"], r["n_modules"]) for r in rows] == [
-        (series, agent, 2) for series in (scaling.DISTRACTORS, scaling.ACHIEVABLE)
-        for agent in ("curious", scaling.BASELINE)]
+        (series, agent, 2) for series in (proto.DISTRACTORS, proto.ACHIEVABLE)
+        for agent in ("curious", proto.DEFAULT_BASELINE)]
     finals = np.asarray([c[-1] for c in strong])
     mean, half = stats.seed_ci(finals)
     assert rows[0]["final"] == pytest.approx(mean) and rows[0]["final_ci"] == pytest.approx(half)
@@ -118,11 +119,11 @@ def test_time_to_competence_columns_known_answer_with_censoring():
     fast = [[0.6, 0.95, 1.0]] * 5  # reach: 0.5 at 1000 steps, 0.9 at 2000
     slow = [[0.0, 0.6, 0.8]] * 5  # 0.5 at 2000; 0.9 never (censored at 3000)
     trials = ([fake_trial(study, point.task_id, "curious", s, c) for s, c in enumerate(fast)]
-              + [fake_trial(study, point.task_id, scaling.BASELINE, s, c)
+              + [fake_trial(study, point.task_id, proto.DEFAULT_BASELINE, s, c)
                  for s, c in enumerate(slow)])
     rows = {r["agent"]: r for r in scaling.result_rows(study, trials) if r["series"] ==
             point.series}
-    cur, base = rows["curious"], rows[scaling.BASELINE]
+    cur, base = rows["curious"], rows[proto.DEFAULT_BASELINE]
     assert (cur["t50"], cur["t50_censored"], cur["t50_mark"]) == (1000.0, False, "▲")
     assert (cur["t90"], cur["t90_censored"], cur["t90_mark"]) == (2000.0, False, "▲")
     assert (base["t90"], base["t90_censored"], base["t90_mark"]) == (3000.0, True, "")
@@ -135,12 +136,13 @@ def test_failed_seeds_are_counted_and_an_all_failed_cell_is_marked_failed():
     point = study.points[0]
     trials = [fake_trial(study, point.task_id, "curious", s, [0.2, 0.8]) for s in range(4)]
     failed = [fake_trial(study, point.task_id, "curious", 4, [0.0]),
-              *[fake_trial(study, point.task_id, scaling.BASELINE, s, [0.0]) for s in range(5)]]
+              *[fake_trial(study, point.task_id, proto.DEFAULT_BASELINE, s, [0.0])
+                for s in range(5)]]
     rows = scaling.result_rows(study, trials, failed)[:2]  # the distractor series' point
     assert [(r["agent"], r["seeds"], r["failed"]) for r in rows] == [
-        ("curious", 4, 1), (scaling.BASELINE, 0, 5)]
+        ("curious", 4, 1), (proto.DEFAULT_BASELINE, 0, 5)]
     assert rows[0]["final"] == pytest.approx(0.8)  # over the finished seeds only
-    assert rows[0]["final_mark"] == scaling.NO_BASELINE  # the baseline has no finished seed
+    assert rows[0]["final_mark"] == stats.NO_BASELINE  # the baseline has no finished seed
     assert rows[1]["final_mark"] == rows[1]["t50_mark"] == "failed"
     md = scaling.results_markdown(study, rows)
     assert "| 4 + 1 failed |" in md and "| 0 + 5 failed | failed: every seed diverged |" in md
