@@ -18,6 +18,10 @@ episodes (1 900 env steps) and 100 DDPG updates at batch 256, i.e. 2 500 updates
 episodes; we use 2 cycles per epoch so a measurement takes seconds. Env steps/s counts training
 env steps only (evaluation episodes are not counted, as in the paper's 15 M), divided by the
 full epoch's wall time. The original code ran about 11 env steps/s per CPU core.
+
+`--devices 1 2` measures each seed count on 1 and on 2 devices (`seed_sharding`: the seeds
+split over XLA host devices on a CPU, padded to a multiple of the device count), in the same
+process; the parts are timed on one device only.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ import jax
 from curious_bench import provenance, tasks
 from curious_bench.baselines import agents
 from curious_bench.baselines import train as tr
+from curious_bench.seed_sharding import SeedProgram, use_host_devices
 
 ORIGINAL_STEPS_PER_CORE = 11.0
 
@@ -50,6 +55,8 @@ def parse_args(argv=None):
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--n-eval", type=int, default=20)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--devices", type=int, nargs="+", default=[1],
+                   help="device counts to spread each seed count over")
     p.add_argument("--out", type=pathlib.Path, default=None)
     return p.parse_args(argv)
 
@@ -93,7 +100,7 @@ def part_programs(trainer: tr.Trainer):
             (("physics", physics), ("updates", updates), ("eval", evaluation))}
 
 
-def measure(args, n_seeds: int) -> dict:
+def measure(args, n_seeds: int, n_devices: int = 1) -> dict:
     env = tasks.make(args.task)
     config = tr.TrainConfig(n_envs=args.n_envs, n_epochs=1, cycles_per_epoch=args.cycles,
                             n_updates=args.updates, batch_size=args.batch_size,
@@ -102,23 +109,24 @@ def measure(args, n_seeds: int) -> dict:
     trainer = tr.make_train(env, config, agents.get(args.agent))
     state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), n_seeds))
     start = time.perf_counter()
-    epoch = jax.jit(jax.vmap(lambda s: trainer.run(s, 1))).lower(state).compile()
+    epoch = SeedProgram(lambda s: trainer.run(s, 1), n_seeds, n_devices).compile(state)
     compile_s = time.perf_counter() - start
     state, _ = jax.block_until_ready(epoch(state))  # fills the buffer before parts are timed
     full_s = timed(lambda s: epoch(s)[1], state, repeats=args.repeats)
     parts = {name: timed(fn, state, repeats=args.repeats)
-             for name, fn in part_programs(trainer).items()}
+             for name, fn in part_programs(trainer).items()} if n_devices == 1 else {}
     steps = n_seeds * trainer.episodes_per_epoch * env.config.episode_length
     cores = len(os.sched_getaffinity(0))
     rate = steps / full_s
     return {
-        "seeds": n_seeds, "env_steps_per_epoch": steps, "epoch_s": full_s,
+        "seeds": n_seeds, "devices": epoch.n_devices, "padded_seeds": n_seeds + epoch.pad,
+        "env_steps_per_epoch": steps, "epoch_s": full_s,
         "compile_s": compile_s, "env_steps_per_s": rate, "env_steps_per_s_per_core": rate / cores,
         "vs_original_per_core": rate / cores / ORIGINAL_STEPS_PER_CORE,
         "updates_per_s": n_seeds * config.cycles_per_epoch * config.n_updates / full_s,
         "part_s": parts,
         "share": {**{k: v / full_s for k, v in parts.items()},
-                  "other": 1.0 - sum(parts.values()) / full_s},
+                  "other": 1.0 - sum(parts.values()) / full_s} if parts else {},
     }
 
 
@@ -133,14 +141,17 @@ def environment() -> dict:
 
 def main(argv=None):
     args = parse_args(argv)
+    if max(args.devices) > 1:  # before JAX's backend starts
+        use_host_devices(max(args.devices))
     record = {"command": "python benchmarks/train_throughput.py", "args": {
         k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in vars(args).items()},
         **environment(), "results": []}
-    for n_seeds in args.seeds:
-        result = measure(args, n_seeds)
+    for n_seeds, n_devices in [(s, d) for s in args.seeds for d in args.devices]:
+        result = measure(args, n_seeds, n_devices)
         record["results"].append(result)
         share = ", ".join(f"{k} {v:.0%}" for k, v in result["share"].items())
-        print(f"{n_seeds} seed(s): {result['env_steps_per_s']:.0f} env steps/s "
+        print(f"{n_seeds} seed(s) on {result['devices']} device(s): "
+              f"{result['env_steps_per_s']:.0f} env steps/s "
               f"({result['vs_original_per_core']:.0f}x the original per core), "
               f"{result['updates_per_s']:.0f} updates/s, compile {result['compile_s']:.0f} s; "
               f"{share}", flush=True)

@@ -42,6 +42,7 @@ from curious_bench.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
 from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
 from curious_bench.provenance import device_description, library_versions, peak_memory
+from curious_bench.seed_sharding import SeedProgram
 from curious_bench.store import MODULE_RECORDS, Store, scalars_json, to_json
 
 DEFAULT_CHUNK_EPOCHS = 1
@@ -167,16 +168,18 @@ def _append(records: dict, new: dict) -> dict:
 
 
 class _Programs:
-    """One compiled `vmap(trainer.run(., n))` per chunk length n, compile time accounted."""
+    """One compiled `vmap(trainer.run(., n))` per chunk length n, its seeds spread over up to
+    `max_devices` devices (`seed_sharding`), compile time accounted."""
 
-    def __init__(self, trainer: train.Trainer):
+    def __init__(self, trainer: train.Trainer, n_seeds: int, max_devices: int | None):
         self.trainer, self.compiled, self.compile_time = trainer, {}, 0.0
+        self.n_seeds, self.max_devices = n_seeds, max_devices
 
     def __call__(self, state, n: int):
         if n not in self.compiled:
             start = time.perf_counter()
-            fn = jax.jit(jax.vmap(lambda s: self.trainer.run(s, n)))
-            self.compiled[n] = fn.lower(state).compile()
+            self.compiled[n] = SeedProgram(lambda s: self.trainer.run(s, n), self.n_seeds,
+                                           self.max_devices).compile(state)
             self.compile_time += time.perf_counter() - start
         return self.compiled[n](state)
 
@@ -188,8 +191,9 @@ def _progress(console: Console | None) -> Progress:
 
 
 def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK_EPOCHS,
-             show_progress: bool = True) -> CellResult:
-    """Train one cell (all its seeds in one vmapped program), resuming from its checkpoint."""
+             show_progress: bool = True, max_devices: int | None = None) -> CellResult:
+    """Train one cell (all its seeds in one vmapped program, spread over up to `max_devices`
+    devices, all by default), resuming from its checkpoint."""
     from curious_bench.baselines import checkpoint
 
     if chunk_epochs < 1:
@@ -199,7 +203,7 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     start = time.perf_counter()
     init = jax.jit(jax.vmap(trainer.init)).lower(seed_keys(cell.seeds)).compile()
-    programs = _Programs(trainer)
+    programs = _Programs(trainer, len(cell.seeds), max_devices)
     programs.compile_time = time.perf_counter() - start
     state, records, wall, done = _resume(directory, init(seed_keys(cell.seeds)))
     resumed_from, prior_wall = done, float(wall[-1]) if wall.size else 0.0

@@ -13,6 +13,7 @@ import sqlite3
 import subprocess
 import sys
 
+import jax
 import pytest
 
 from curious_bench import cli
@@ -133,7 +134,7 @@ def test_bad_run_inputs(capsys, tmp_path):
 
 @pytest.mark.parametrize("flag", ["--n-epochs", "--cycles-per-epoch", "--n-updates", "--n-envs",
                                   "--batch-size", "--buffer-episodes", "--n-eval",
-                                  "--chunk-epochs"])
+                                  "--chunk-epochs", "--host-devices"])
 @pytest.mark.parametrize("value", ["0", "-3"])
 def test_every_budget_override_below_one_is_one_line_and_creates_nothing(capsys, tmp_path, flag,
                                                                          value):
@@ -156,6 +157,19 @@ def test_run_takes_the_same_executor_flags(capsys, tmp_path, flag):
     store = ["--store", str(tmp_path / "r.sqlite"), "--work-dir", str(tmp_path / "w")]
     _one_line_error(capsys, ["run", "--protocol", "smoke", flag, "-1", *store],
                     f"{flag} must be >= 0, got -1")
+    assert not (tmp_path / "r.sqlite").exists()
+
+
+def test_host_devices_are_one_line_errors_where_they_cannot_apply(capsys, tmp_path,
+                                                                  monkeypatch):
+    monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", ""))  # restored afterwards
+    jax.devices()  # this process's CPU backend has started, with one device
+    store = ["--store", str(tmp_path / "r.sqlite"), "--work-dir", str(tmp_path / "w")]
+    _one_line_error(capsys, ["run", "--protocol", "smoke", "--host-devices", "2", "--executor",
+                             "ray", *store], "--host-devices applies to the local executor")
+    # The backend started with one device: the flag cannot take effect any more.
+    _one_line_error(capsys, ["run", "--protocol", "smoke", "--host-devices", "2", *store],
+                    "JAX's CPU backend had already started with 1 device(s)")
     assert not (tmp_path / "r.sqlite").exists()
 
 
