@@ -1,0 +1,75 @@
+"""Layering: no import cycle among the project's modules, lazy imports included, and the checker
+finds a cycle when there is one."""
+
+import ast
+import pathlib
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+# The installed names of the three source folders (pyproject's package-dir).
+PACKAGES = {"curious_bench": ROOT / "curious_bench", "curious_bench.tasks": ROOT / "tasks",
+            "curious_bench.baselines": ROOT / "baselines"}
+
+
+def modules() -> dict[str, pathlib.Path]:
+    out = {}
+    for package, folder in PACKAGES.items():
+        for path in folder.glob("*.py"):
+            out[package if path.stem == "__init__" else f"{package}.{path.stem}"] = path
+    return out
+
+
+def _imports(tree: ast.Module):
+    """Every import, lazy ones inside functions included: a lazy cycle is still a layering
+    cycle (cli -> executors -> ray_executor -> cli was one)."""
+    return (n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom)))
+
+
+def import_graph(mods: dict[str, pathlib.Path]) -> dict[str, set[str]]:
+    graph = {}
+    for name, path in mods.items():
+        package = name if path.stem == "__init__" else name.rsplit(".", 1)[0]
+        edges = set()
+        for node in _imports(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                base = node.module or ""
+                if node.level:
+                    parts = package.split(".")
+                    base = ".".join(parts[:len(parts) - node.level + 1] + ([base] if base else []))
+                # `from pkg import mod` imports the module pkg.mod if there is one, else pkg.
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base
+                           for a in node.names]
+            edges |= {t for t in targets if t in mods and t != name}
+        graph[name] = edges
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}  # 1: on the DFS path, 2: done
+
+    def visit(node, path):
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state and (cycle := visit(nxt, path + [nxt])):
+                return cycle
+        state[node] = 2
+        return None
+
+    for start in sorted(graph):
+        if start not in state and (cycle := visit(start, [start])):
+            return cycle
+    return None
+
+
+def test_the_project_has_no_import_cycle():
+    graph = import_graph(modules())
+    assert "curious_bench.runner" in graph and graph["curious_bench.runner"]  # it parsed
+    assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
+
+
+def test_the_checker_finds_a_cycle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert find_cycle(graph) == ["a", "b", "c", "a"]
