@@ -11,7 +11,7 @@ import pytest
 from curious_bench import tasks
 from curious_bench.errors import UserError
 from curious_bench.tasks import modules as mod
-from curious_bench.tasks import scene, scripted
+from curious_bench.tasks import scene, standin
 from curious_bench.tasks.wrappers import EpisodeResetWrapper
 
 # ---- registry and configs ------------------------------------------------------------------------
@@ -230,25 +230,30 @@ def test_cubes_start_apart_and_in_range(paper_env):
     assert np.all(np.linalg.norm(cube1[:, :2] - cube0[:, :2], axis=1) >= 0.1 - 1e-6)
 
 
-def test_episode_end_keeps_the_finished_steps_reward_and_success(paper_env):
+def test_episode_end_keeps_the_finished_steps_reward_and_success():
     """At the time-limit step the wrapper returns the new episode's observation, but the
-    reward and success of the step that finished, exactly what the unwrapped env returned."""
-    wrapped = EpisodeResetWrapper(paper_env)
-    horizon = paper_env.config.episode_length
+    reward and success of the step that finished, exactly what the unwrapped env returned.
+    The wrapper only sees the env contract, so the cheap stand-in shows it (Reach, with a
+    controller that flies to the goal); the real env's resets are the test above."""
+    env = standin.PointPushStandin(standin.StandinConfig(modules=(mod.Module(mod.Kind.REACH),),
+                                                         episode_length=20))
+    wrapped = EpisodeResetWrapper(env)
+
+    def to_goal(state):
+        grip = state.info["gripper"]
+        move = jnp.clip((env.active_goal(state) - grip) / standin.MAX_DISPLACEMENT, -1.0, 1.0)
+        return jnp.concatenate([move, jnp.zeros(1)])
 
     def run(rng):
-        # The same reset for both (the wrapper's only adds final_obs); the scripted controller
-        # solves most episodes, so the finished step's success differs from the fresh one's.
-        a, b = paper_env.reset(rng), wrapped.reset(rng)
+        a, b = env.reset(rng), wrapped.reset(rng)  # the same reset (the wrapper adds final_obs)
 
         def body(carry, _):
             a, b = carry
-            a = paper_env.step(a, scripted.scripted_action(paper_env, a))
-            b = wrapped.step(b, scripted.scripted_action(paper_env, b))
+            a, b = env.step(a, to_goal(a)), wrapped.step(b, to_goal(b))
             return (a, b), (a.reward, a.metrics["success"], a.obs, b.reward,
                             b.metrics["success"], b.obs, b.info["final_obs"])
 
-        return jax.lax.scan(body, (a, b), None, horizon)[1]
+        return jax.lax.scan(body, (a, b), None, env.config.episode_length)[1]
 
     keys = jax.random.split(jax.random.PRNGKey(5), 32)
     out = jax.device_get(jax.jit(jax.vmap(run))(keys))
@@ -256,9 +261,9 @@ def test_episode_end_keeps_the_finished_steps_reward_and_success(paper_env):
     assert raw_s.mean() > 0.5  # the finished episodes mostly succeeded
     np.testing.assert_array_equal(r, raw_r)
     np.testing.assert_array_equal(s, raw_s)
-    # The wrapper draws its resets from the state's rng, so the distractors' random walks (the
-    # last 3 x 2 dims) part ways with the raw env's; the gripper and cubes do not.
-    scene_dims = paper_env.observation_size - 3 * paper_env.config.n_distractors
+    # The wrapper draws its resets from the state's rng, so the distractor's random walk (the
+    # last 3 dims) parts ways with the raw env's; the gripper and cube do not.
+    scene_dims = env.observation_size - 3
     np.testing.assert_array_equal(final[:, :scene_dims], raw_obs[:, :scene_dims])  # finished...
     assert np.all(np.any(obs[:, :scene_dims] != raw_obs[:, :scene_dims], axis=-1))  # ...new
 
