@@ -75,7 +75,7 @@ class SeedProgram:
         self.n_devices = len(self.devices)
         self.share = -(-n_seeds // self.n_devices)  # seeds per device, rounded up
         self.pad = self.share * self.n_devices - n_seeds
-        self._jitted = jax.jit(jax.vmap(fn))
+        self._jitted, self._compiled = jax.jit(jax.vmap(fn)), None
 
     def _shares(self, tree) -> list:
         tree = _pad(tree, self.pad) if self.pad else tree
@@ -85,12 +85,12 @@ class SeedProgram:
 
     def compile(self, example) -> "SeedProgram":
         """Compile for the share shape (one program: every device reuses it)."""
-        self._jitted.lower(self._shares(example)[0]).compile()
+        self._compiled = self._jitted.lower(self._shares(example)[0]).compile()
         return self
 
     def __call__(self, tree):
-        if self.n_devices == 1:
-            return self._jitted(tree)
+        if self.n_devices == 1:  # the executable compile() built: no second compile
+            return (self._compiled or self.compile(tree)._compiled)(tree)
         outs = [self._jitted(share) for share in self._shares(tree)]  # dispatched at once
         home = self.devices[0]
         return jax.tree.map(lambda *xs: jnp.concatenate([jax.device_put(x, home) for x in xs])
