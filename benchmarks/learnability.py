@@ -16,6 +16,13 @@ After every epoch the record (`--out`, JSON) is rewritten and the whole training
 checkpointed under `--work-dir`; rerunning the same command resumes from the last checkpoint
 and extends the record, so a run can stop and go on later. `--epochs` may grow between runs;
 the other arguments must stay the same (the checkpoint's metadata is checked).
+
+For a Pick&Place module the record also holds a lift probe after every epoch: `--lift-goals`
+noise-free episodes per seed on goals drawn all in the air (table_goal_p 0, whatever the run
+trains on), each goal's height above the resting cube and its success. A goal more than the
+success radius above the resting height cannot be reached with the cube on the table, so
+success on those goals shows grasping, which the run's mean success (half of it on the table)
+does not. The probe uses its own key and leaves the training state as it was.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ import sys
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from curious_bench import provenance, runtime, tasks
@@ -36,6 +44,7 @@ from curious_bench.baselines import agents
 from curious_bench.baselines import checkpoint as ckpt
 from curious_bench.baselines import train as tr
 from curious_bench.tasks import modules as mod
+from curious_bench.tasks import scene
 
 # Every single-module variant a learnability run can use: (module, cubes the scene needs).
 _CHOICES = (mod.Module(mod.Kind.PUSH, 0), mod.Module(mod.Kind.PUSH, 1),
@@ -62,12 +71,14 @@ def parse(argv=None) -> argparse.Namespace:
                    help="replay capacity in episodes (default: every episode of 2 M env steps)")
     p.add_argument("--table-goal-p", type=float, default=0.0,
                    help="share of Pick&Place goals on the table (FetchPickAndPlace: 0.5)")
+    p.add_argument("--lift-goals", type=int, default=100,
+                   help="all-air probe episodes per seed and epoch (Pick&Place modules)")
     p.add_argument("--out", type=pathlib.Path, required=True)
     p.add_argument("--work-dir", type=pathlib.Path, default=None,
                    help="checkpoints (default: results/learnability/<out stem>)")
     args = p.parse_args(argv)
     for name in ("seeds", "epochs", "n_envs", "cycles", "updates", "batch_size", "n_eval",
-                 "buffer_episodes"):
+                 "buffer_episodes", "lift_goals"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     if not 0.0 <= args.table_goal_p <= 1.0:
@@ -91,6 +102,31 @@ def identity(args) -> dict:
     if out["table_goal_p"] == 0.0:
         del out["table_goal_p"]
     return out
+
+
+def lift_probe(args, trainer):
+    """jit((learner, key) -> (seeds, goals) goal heights above rest and successes), on the
+    module's goal space with every goal in the air; None for modules without table goals."""
+    module, _ = MODULES[args.module]
+    if not mod.kind_spec(module.kind).table_goals:
+        return None
+    air_env = tasks.make(task_for(args.module, 0.0))
+    index = jnp.zeros((args.lift_goals,), jnp.int32)
+
+    def probe(learner, key):
+        episodes, success = tr.rollouts(air_env, learner, trainer.learner, key, index,
+                                        noisy=False)
+        return episodes.goals[:, -1, 0, 2] - scene.CUBE_REST_Z, success
+
+    return jax.jit(jax.vmap(probe))
+
+
+def probe_record(heights, success) -> dict:
+    """Per seed: success on goals above the success radius (a lift needed), and on all goals."""
+    lifted = heights > mod.EPSILON
+    return {"lifted_goals": lifted.sum(1).tolist(),
+            "success_lifted": ((success * lifted).sum(1) / np.maximum(lifted.sum(1), 1)).tolist(),
+            "success_all_air": success.mean(1).tolist()}
 
 
 def fresh_record(args, task, config) -> dict:
@@ -131,9 +167,26 @@ def main(argv=None) -> None:
                "from_epoch": done}
     start = time.perf_counter()
     epoch = jax.jit(jax.vmap(lambda s: trainer.run(s, 1))).lower(state).compile()
+    probe = lift_probe(args, trainer)
+    if probe is not None:
+        probe = probe.lower(state.learner, jax.random.split(jax.random.key(1), args.seeds)
+                            ).compile()
     session["compile_s"] = round(time.perf_counter() - start, 1)
     record["sessions"].append(session)
     wall_before = record["wall_s"][-1] if record["wall_s"] else 0.0
+
+    def run_probe():
+        # A key per epoch, apart from training's: the probe never changes what is trained.
+        keys = jax.random.split(jax.random.fold_in(jax.random.key(1), len(record["env_steps"])),
+                                args.seeds)
+        heights, success = (np.asarray(x) for x in probe(state.learner, keys))
+        return probe_record(heights, success)
+
+    if probe is not None:
+        lift = record.setdefault("lift_probe", {"min_height_m": mod.EPSILON,
+                                                "goals_per_seed": args.lift_goals, "epochs": []})
+        if done and len(lift["epochs"]) < done:  # a run recorded before the probe existed
+            lift["epochs"] += [None] * (done - 1 - len(lift["epochs"])) + [run_probe()]
     start = time.perf_counter()
     for _ in range(done, args.epochs):
         state, records = jax.block_until_ready(epoch(state))
@@ -141,9 +194,14 @@ def main(argv=None) -> None:
         record["updates"].append(len(record["env_steps"]) * args.cycles * args.updates)
         record["success"].append(np.asarray(records["eval_success_mean"])[:, 0].tolist())
         record["wall_s"].append(round(wall_before + time.perf_counter() - start, 1))
+        lifted = ""
+        if probe is not None:
+            record["lift_probe"]["epochs"].append(run_probe())
+            lifted = (", lifted-goal success "
+                      f"{np.round(record['lift_probe']['epochs'][-1]['success_lifted'], 2)}")
         print(f"epoch {len(record['env_steps'])}/{args.epochs}: {record['env_steps'][-1]:>9} env "
-              f"steps/seed, success per seed {np.round(record['success'][-1], 2)}, "
-              f"{record['wall_s'][-1]:.0f} s", flush=True)
+              f"steps/seed, success per seed {np.round(record['success'][-1], 2)}"
+              f"{lifted}, {record['wall_s'][-1]:.0f} s", flush=True)
         ckpt.save(args.work_dir, state, {"record": record}, keep=2)  # state first, then record
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_suffix(".tmp")

@@ -5,12 +5,13 @@ import importlib.util
 import json
 import pathlib
 
+import numpy as np
 import pytest
 
 SCRIPT = pathlib.Path(__file__).parents[1] / "benchmarks" / "learnability.py"
 TINY = ["--module", "pickplace0", "--table-goal-p", "0.5", "--seeds", "2", "--n-envs", "2",
         "--cycles", "1", "--updates", "1", "--batch-size", "16", "--n-eval", "2",
-        "--buffer-episodes", "8"]
+        "--buffer-episodes", "8", "--lift-goals", "4"]
 
 
 def _load():
@@ -32,7 +33,20 @@ def test_record_every_epoch_and_resume(tmp_path):
     assert record["env_steps"] == [100, 200, 300]
     assert record["success"][:2] == first["success"] and len(record["sessions"]) == 2
     assert record["identity"]["table_goal_p"] == 0.5 and "versions" in record
+    lift = record["lift_probe"]  # one all-air probe per epoch, the resumed ones appended
+    assert lift["epochs"][:2] == first["lift_probe"]["epochs"] and len(lift["epochs"]) == 3
+    assert all(0 <= s <= 1 for e in lift["epochs"] for s in e["success_lifted"])
     with pytest.raises(SystemExit, match="other arguments"):
         bench.main([*args, "--epochs", "4", "--updates", "2"])
     with pytest.raises(SystemExit, match="other arguments"):  # another state shape, too
         bench.main([*args, "--epochs", "4", "--seeds", "3"])
+
+
+def test_probe_record_counts_only_goals_above_the_success_radius():
+    bench = _load()
+    heights = np.array([[0.01, 0.2, 0.3, 0.04], [0.06, 0.07, 0.0, 0.0]])
+    success = np.array([[1.0, 1.0, 0.0, 1.0], [0.0, 0.0, 1.0, 1.0]])
+    out = bench.probe_record(heights, success)
+    assert out["lifted_goals"] == [2, 2]
+    assert out["success_lifted"] == [0.5, 0.0]  # the on-table successes do not count
+    assert out["success_all_air"] == [0.75, 0.5]
