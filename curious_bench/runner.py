@@ -21,7 +21,7 @@ import shutil
 import sys
 import time
 import zipfile
-from typing import Iterable
+from typing import Callable, Iterable
 
 import jax
 import jax.numpy as jnp
@@ -191,9 +191,11 @@ def _progress(console: Console | None) -> Progress:
 
 
 def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK_EPOCHS,
-             show_progress: bool = True, max_devices: int | None = None) -> CellResult:
+             show_progress: bool = True, max_devices: int | None = None,
+             on_chunk: Callable[[dict, np.ndarray], None] | None = None) -> CellResult:
     """Train one cell (all its seeds in one vmapped program, spread over up to `max_devices`
-    devices, all by default), resuming from its checkpoint."""
+    devices, all by default), resuming from its checkpoint. `on_chunk(records, epoch_wall)`
+    is called after every chunk is saved (records so far, leading axes seeds and epochs)."""
     from curious_bench.baselines import checkpoint
 
     if chunk_epochs < 1:
@@ -222,6 +224,8 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
             _save_history(directory, records, wall)  # records first: a checkpoint implies them
             checkpoint.save(directory, state, {"cell_id": cid, "epoch": done, "wall": elapsed},
                             keep=KEEP_CHECKPOINTS)
+            if on_chunk is not None:
+                on_chunk(records, wall)
             success = float(np.nanmean(records["eval_success_mean"][:, -1]))
             bar.update(task, completed=done, success=f"{success:.2f}")
             if all(e is not None for e in failed_epochs(records)):

@@ -1,0 +1,43 @@
+"""benchmarks/developmental.py at the smoke budget on the stand-in: the record and the Fig. 2
+figure are written after every chunk from the runner's cell, and a rerun resumes that cell."""
+
+import importlib.util
+import json
+import pathlib
+
+import numpy as np
+
+SCRIPT = pathlib.Path(__file__).parents[1] / "benchmarks" / "developmental.py"
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("developmental", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_crossings_first_epoch_at_or_above_each_threshold():
+    bench = _load()
+    success = np.array([[0.2, 0.6, np.nan], [0.95, 0.5, np.nan], [0.5, 0.8, np.nan]])
+    out = bench.crossings(success, np.array([10, 20, 30]))
+    assert out["0.5"] == [20, 10, None] and out["0.9"] == [20, None, None]
+
+
+def test_record_and_figure_every_chunk_then_resume(tmp_path, capsys):
+    bench = _load()
+    out = tmp_path / "dev.json"
+    args = ["--protocol", "smoke", "--task", "PointPush-Standin-v1", "--agent", "curious",
+            "--chunk-epochs", "1", "--work-dir", str(tmp_path / "work"), "--out", str(out)]
+    bench.main(args)
+    assert capsys.readouterr().out.count("env steps, success") == 2  # one line per chunk
+    record = json.loads(out.read_text())
+    n = len(record["modules"])
+    assert record["epochs"] == [1, 2] and record["protocol"] == "smoke v1"
+    for key in ("eval_success", "competence", "lp", "selector_probs"):
+        assert np.asarray(record[key]).shape == (2, n), key
+    assert len(record["first_reached"]["0.5"]) == n and "versions" in record
+    assert out.with_suffix(".png").stat().st_size > 0
+    bench.main(args)  # the cell is done: it resumes at its end and trains nothing
+    assert capsys.readouterr().out.count("env steps, success") == 0
+    assert json.loads(out.read_text()) == record
