@@ -6,7 +6,9 @@
 Trains `--agent` (default muvfa-random: with one module this is DDPG + HER) on a task variant
 of the Modular Fetch Arm whose only module is `--module` (push0, pickplace0, stack0on1, ...;
 the current task version's physics and goal spaces; `--table-goal-p 0.5` puts half of
-Pick&Place's goals on the table, as FetchPickAndPlace does), over `--seeds` vmapped seeds, one
+Pick&Place's goals on the table, as FetchPickAndPlace does; `--original NAME` sets a task option
+where this task departs from the original code to the original's value, for the fidelity
+ablation), over `--seeds` vmapped seeds, one
 jitted epoch at a time. The default budget is the original code's 19 workers: 38 episodes and 40
 updates at batch 4 864 (19 x 256) per cycle, 50 cycles per epoch (95 000 env steps and 2 000
 updates per epoch), with a replay buffer of 40 000 episodes, every episode of a 2 M-step run
@@ -45,6 +47,7 @@ from curious_bench.baselines import checkpoint as ckpt
 from curious_bench.baselines import train as tr
 from curious_bench.tasks import modules as mod
 from curious_bench.tasks import scene
+from curious_bench.tasks.config import ORIGINAL_SETTINGS
 
 # Every single-module variant a learnability run can use: (module, cubes the scene needs).
 _CHOICES = (mod.Module(mod.Kind.PUSH, 0), mod.Module(mod.Kind.PUSH, 1),
@@ -53,7 +56,7 @@ _CHOICES = (mod.Module(mod.Kind.PUSH, 0), mod.Module(mod.Kind.PUSH, 1),
 MODULES = {m.name: (m, max(m.cube, m.target) + 1) for m in _CHOICES}
 # Arguments that define the run: a resumed run must use the same ones.
 IDENTITY = ("module", "agent", "seeds", "n_envs", "cycles", "updates", "batch_size", "n_eval",
-            "buffer_episodes", "table_goal_p")
+            "buffer_episodes", "table_goal_p", "original")
 
 
 def parse(argv=None) -> argparse.Namespace:
@@ -71,6 +74,9 @@ def parse(argv=None) -> argparse.Namespace:
                    help="replay capacity in episodes (default: every episode of 2 M env steps)")
     p.add_argument("--table-goal-p", type=float, default=0.0,
                    help="share of Pick&Place goals on the table (FetchPickAndPlace: 0.5)")
+    p.add_argument("--original", nargs="*", default=[], choices=sorted(ORIGINAL_SETTINGS),
+                   help="task options set to the original code's value (the fidelity ablation: "
+                        "one per row)")
     p.add_argument("--lift-goals", type=int, default=100,
                    help="all-air probe episodes per seed and epoch (Pick&Place modules)")
     p.add_argument("--out", type=pathlib.Path, required=True)
@@ -90,17 +96,20 @@ def parse(argv=None) -> argparse.Namespace:
     return args
 
 
-def task_for(module_name: str, table_goal_p: float = 0.0) -> tasks.TaskConfig:
+def task_for(module_name: str, table_goal_p: float = 0.0, original=()) -> tasks.TaskConfig:
     module, n_cubes = MODULES[module_name]
-    return tasks.TaskConfig(n_cubes=n_cubes, modules=(module,), table_goal_p=table_goal_p)
+    return tasks.TaskConfig(n_cubes=n_cubes, modules=(module,), table_goal_p=table_goal_p,
+                            **{name: ORIGINAL_SETTINGS[name] for name in original})
 
 
 def identity(args) -> dict:
     """The arguments a resumed run must share (an option at its default is left out, so runs
     recorded before the option existed still resume)."""
     out = {name: getattr(args, name) for name in IDENTITY}
-    if out["table_goal_p"] == 0.0:
-        del out["table_goal_p"]
+    out["original"] = sorted(out["original"])
+    for name, default in (("table_goal_p", 0.0), ("original", [])):
+        if out[name] == default:
+            del out[name]
     return out
 
 
@@ -110,7 +119,7 @@ def lift_probe(args, trainer):
     module, _ = MODULES[args.module]
     if not mod.kind_spec(module.kind).table_goals:
         return None
-    air_env = tasks.make(task_for(args.module, 0.0))
+    air_env = tasks.make(task_for(args.module, 0.0, args.original))
     index = jnp.zeros((args.lift_goals,), jnp.int32)
 
     def probe(learner, key):
@@ -140,7 +149,7 @@ def fresh_record(args, task, config) -> dict:
 def main(argv=None) -> None:
     args = parse(argv)
     runtime.enable_compile_cache()
-    task = task_for(args.module, args.table_goal_p)
+    task = task_for(args.module, args.table_goal_p, args.original)
     config = tr.TrainConfig(n_envs=args.n_envs, n_epochs=args.epochs,
                             cycles_per_epoch=args.cycles, n_updates=args.updates,
                             batch_size=args.batch_size, buffer_episodes=args.buffer_episodes,

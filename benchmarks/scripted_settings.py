@@ -20,6 +20,7 @@ import numpy as np
 
 from curious_bench import provenance, tasks
 from curious_bench.tasks import scene, scripted
+from curious_bench.tasks.config import ORIGINAL_SETTINGS
 
 
 def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> dict:
@@ -42,16 +43,18 @@ def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> di
 
 def markdown_table(path: pathlib.Path) -> str:
     """The README's table: one row per recorded run of this script."""
-    rows = ["| timestep x substeps | solver / line-search iterations | impratio | starts (seed) "
-            "| reach | push | pick&place | stack | lifted cube left the grasp (push, pick&place) |",
-            "|---|---|---|---|---|---|---|---|---|"]
+    rows = ["| timestep x substeps | solver / line-search iterations | impratio | task options "
+            "| starts (seed) | reach | push | pick&place | stack | lifted cube left the grasp "
+            "(push, pick&place) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for line in path.read_text().splitlines():
         r = json.loads(line)
         ph, ok = r["physics"], r["success"]
         dropped = r["episodes_where_a_lifted_cube_left_the_grasp"]
         rows.append(
             f"| {ph['timestep']} x {ph['n_substeps']} | {ph['solver_iterations']} / "
-            f"{ph['ls_iterations']} | {ph['impratio']} | {r['episodes']} ({r['seed']}) | "
+            f"{ph['ls_iterations']} | {ph['impratio']} | "
+            f"{', '.join(f'{k} {v}' for k, v in r.get('task_options', {}).items()) or 'ours'} | "
+            f"{r['episodes']} ({r['seed']}) | "
             + " | ".join(f"{ok[m]:.2f}" for m in ("reach", "push0", "pickplace0", "stack0on1"))
             + f" | {dropped['push0']}, {dropped['pickplace0']} |")
     return "\n".join(rows)
@@ -64,6 +67,8 @@ def main() -> None:
     p.add_argument("--iterations", type=int, default=scene.PhysicsSettings.solver_iterations)
     p.add_argument("--ls-iterations", type=int, default=scene.PhysicsSettings.ls_iterations)
     p.add_argument("--impratio", type=float, default=scene.PhysicsSettings.impratio)
+    p.add_argument("--original", nargs="*", default=[], choices=sorted(ORIGINAL_SETTINGS),
+                   help="task options set to the original code's value (TaskConfig)")
     p.add_argument("--episodes", type=int, default=32)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=pathlib.Path, default=None,
@@ -76,9 +81,11 @@ def main() -> None:
         return
     physics = scene.PhysicsSettings(args.timestep, args.substeps, args.iterations,
                                     args.ls_iterations, args.impratio)
-    config = dataclasses.replace(tasks.paper_task(0), physics=physics)
+    options = {name: ORIGINAL_SETTINGS[name] for name in args.original}
+    config = dataclasses.replace(tasks.paper_task(0), physics=physics, **options)
     result = success_per_module(config, args.episodes, args.seed)
-    record = {"physics": dataclasses.asdict(physics), "episodes": args.episodes,
+    record = {"physics": dataclasses.asdict(physics), **({"task_options": options} if options
+                                                         else {}), "episodes": args.episodes,
               "seed": args.seed, **result, "device": provenance.device_description(),
               "versions": provenance.library_versions(), "date": datetime.date.today().isoformat()}
     print(json.dumps(record))

@@ -25,6 +25,16 @@ class TaskConfig:
     # registered task (all goals in the air, as the original); the learnability benchmark's
     # FetchPickAndPlace-style variant uses 0.5.
     table_goal_p: float = added_field(0.0, legacy=0.0)
+    # Where this task departs from the original code (SPEC section 1); each default is ours, and
+    # the learnability benchmark's fidelity ablation sets the original's, one per row.
+    cube_mass: float = added_field(scene.CUBE_MASS)  # kg; the original's cubes weigh 2 kg
+    # Grip-site height above the table at reset; the original starts 0.2 m above the table.
+    gripper_start_height: float = added_field(scene.GRIP_START_HEIGHT)
+    # The grip position (observation and outcome) from the joint positions at the end of the
+    # step; off, from MuJoCo's site_xpos, which after mjx.step is one substep old (~1 cm).
+    grip_from_qpos: bool = added_field(False)
+    # Cube linear velocity relative to the gripper's, as Fetch and the original; off: absolute.
+    relative_cube_velocity: bool = added_field(False)
 
     def __post_init__(self):
         if not 1 <= self.n_cubes <= MAX_CUBES:
@@ -36,6 +46,13 @@ class TaskConfig:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
         if not 0.0 <= self.table_goal_p <= 1.0:
             raise ValueError(f"table_goal_p must be in [0, 1], got {self.table_goal_p}")
+        if not self.cube_mass > 0:
+            raise ValueError(f"cube_mass must be > 0, got {self.cube_mass}")
+        low, high = scene.PALM_MIN_Z - scene.TABLE_TOP_Z + scene.GRIP_SITE_OFFSET_Z, \
+            scene.GRIPPER_Z_MAX - scene.TABLE_TOP_Z + scene.GRIP_SITE_OFFSET_Z
+        if not low <= self.gripper_start_height <= high:
+            raise ValueError(f"gripper_start_height must be in [{low:.3f}, {high:.3f}] m, "
+                             f"got {self.gripper_start_height}")
         if self.distractor_sigma < 0:
             raise ValueError(f"distractor_sigma must be >= 0, got {self.distractor_sigma}")
         object.__setattr__(self, "modules", tuple(mod.normalise(m) for m in self.modules))
@@ -48,6 +65,11 @@ class TaskConfig:
     @property
     def observation_size(self) -> int:
         return 10 + 15 * self.n_cubes + 3 * self.n_distractors
+
+
+# The original code's value of each option above that departs from it (SPEC section 1).
+ORIGINAL_SETTINGS = {"cube_mass": 2.0, "gripper_start_height": 0.2, "grip_from_qpos": True,
+                     "relative_cube_velocity": True}
 
 
 def paper_task(n_distractors: int = 0, **kwargs) -> TaskConfig:

@@ -42,7 +42,7 @@ class ModularFetchArm(PipelineEnv):
     def __init__(self, config: TaskConfig):
         self.config = config
         self.mj_model = mujoco.MjModel.from_xml_string(
-            scene.build_mjcf(config.n_cubes, config.physics))
+            scene.build_mjcf(config.n_cubes, config.physics, cube_mass=config.cube_mass))
         super().__init__(mjcf.load_model(self.mj_model), backend="mjx",
                          n_frames=config.physics.n_substeps)
         self.modules = mod.module_arrays(config.modules, config.n_cubes)
@@ -51,6 +51,8 @@ class ModularFetchArm(PipelineEnv):
         self._cube_qpos = [int(m.jnt_qposadr[m.joint(f"cube{i}").id])
                            for i in range(config.n_cubes)]
         self._cube_qvel = [int(m.jnt_dofadr[m.joint(f"cube{i}").id]) for i in range(config.n_cubes)]
+        self._grip_home = jnp.asarray(scene.GRIPPER_START) + jnp.asarray(
+            [0.0, 0.0, scene.GRIP_SITE_OFFSET_Z])
         self._ctrl_low = jnp.asarray(m.actuator_ctrlrange[:3, 0])
         self._ctrl_high = jnp.asarray(m.actuator_ctrlrange[:3, 1])
 
@@ -78,6 +80,8 @@ class ModularFetchArm(PipelineEnv):
             module = jax.random.randint(mod_rng, (), 0, self.num_modules)
         q = jnp.asarray(self.mj_model.qpos0)
         q = q.at[3:5].set(scene.FINGER_OPEN / 2)  # fingers half open
+        if self.config.gripper_start_height != scene.GRIP_START_HEIGHT:  # default: the body's
+            q = q.at[2].set(self.config.gripper_start_height - scene.GRIP_START_HEIGHT)
         for i, xy in enumerate(self._sample_cube_xy(cube_rng)):
             a = self._cube_qpos[i]
             q = q.at[a:a + 7].set(jnp.concatenate(
@@ -141,19 +145,29 @@ class ModularFetchArm(PipelineEnv):
             vec[base:base + 3] += offset
         return vec
 
+    def _grip(self, ps) -> jax.Array:
+        """The grip site's position: the gripper body sits on three slide joints, so it is the
+        body's start plus the joint positions, current after the step; site_xpos is the
+        kinematics of the step's last substep's start (one substep old)."""
+        if self.config.grip_from_qpos:
+            return self._grip_home + ps.qpos[:3]
+        return ps.site_xpos[self._grip_site]
+
     def _entities(self, ps, dis) -> jax.Array:
         """(1 + n_cubes + D, 3): grip site, cubes in reach, distractors."""
         cubes = [ps.qpos[a:a + 3] for a in self._cube_qpos]
-        return jnp.concatenate([jnp.stack([ps.site_xpos[self._grip_site]] + cubes), dis])
+        return jnp.concatenate([jnp.stack([self._grip(ps)] + cubes), dis])
 
     def _obs(self, ps, dis) -> jax.Array:
         dt = self.dt
-        grip = ps.site_xpos[self._grip_site]
-        parts = [grip, ps.qvel[:3] * dt, ps.qpos[3:5], ps.qvel[3:5] * dt]
+        grip, grip_vel = self._grip(ps), ps.qvel[:3] * dt
+        parts = [grip, grip_vel, ps.qpos[3:5], ps.qvel[3:5] * dt]
         for a, v in zip(self._cube_qpos, self._cube_qvel):
-            pos = ps.qpos[a:a + 3]
+            pos, vel = ps.qpos[a:a + 3], ps.qvel[v:v + 3] * dt
+            if self.config.relative_cube_velocity:
+                vel = vel - grip_vel
             parts += [pos, pos - grip, brax_math.quat_to_euler(ps.qpos[a + 3:a + 7]),
-                      ps.qvel[v:v + 3] * dt, ps.qvel[v + 3:v + 6] * dt]
+                      vel, ps.qvel[v + 3:v + 6] * dt]
         parts.append(dis.reshape(-1))
         return jnp.concatenate(parts)
 

@@ -123,7 +123,8 @@ class SceneRenderer:
         config = env.config
         self.config = config
         self.model = mujoco.MjModel.from_xml_string(scene.build_mjcf(
-            config.n_cubes, config.physics, render_distractors=config.n_distractors))
+            config.n_cubes, config.physics, render_distractors=config.n_distractors,
+            cube_mass=config.cube_mass))
         self.model.vis.global_.offwidth = max(width, self.model.vis.global_.offwidth)
         self.model.vis.global_.offheight = max(height, self.model.vis.global_.offheight)
         self.model.vis.headlight.ambient[:] = 0.35  # a little brighter than MuJoCo's default

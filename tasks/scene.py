@@ -23,6 +23,9 @@ FINGER_RADIUS = 0.01
 FINGER_OPEN = 0.06  # finger joint range [0, FINGER_OPEN]; a held cube stops them at ~0.035
 # Lowest palm height: fingertips 2 mm above the table (a joint limit replaces finger-table contact).
 PALM_MIN_Z = TABLE_TOP_Z + 0.002 + FINGER_LENGTH + FINGER_RADIUS
+CUBE_MASS = 0.1  # kg (the original's: 2 kg; TaskConfig.cube_mass)
+# The grip site's height above the table at reset with the gripper body at GRIPPER_START.
+GRIP_START_HEIGHT = GRIPPER_START[2] + GRIP_SITE_OFFSET_Z - TABLE_TOP_Z
 GRIPPER_XY_RANGE = 0.25  # reach of the gripper around its start, metres
 GRIPPER_Z_MAX = TABLE_TOP_Z + 0.5
 
@@ -68,12 +71,12 @@ PHYSICS_V2 = PhysicsSettings(timestep=0.01, n_substeps=4, solver_iterations=4, l
                              impratio=0.5)
 
 
-def _cube_bodies(n_cubes: int) -> str:
+def _cube_bodies(n_cubes: int, mass: float) -> str:
     colors = ["0.85 0.2 0.2 1", "0.2 0.4 0.85 1", "0.2 0.7 0.3 1"]
     return "\n".join(
         f"""    <body name="cube{i}" pos="{0.1 * (i + 1)} 0 {CUBE_REST_Z}">
       <freejoint name="cube{i}"/>
-      <geom name="cube{i}" type="box" size="{CUBE_HALF} {CUBE_HALF} {CUBE_HALF}" mass="0.1"
+      <geom name="cube{i}" type="box" size="{CUBE_HALF} {CUBE_HALF} {CUBE_HALF}" mass="{mass}"
             rgba="{colors[i % len(colors)]}"/>
     </body>"""
         for i in range(n_cubes)
@@ -97,7 +100,8 @@ def _contact_pairs(n_cubes: int) -> str:
     return "\n".join(f'    <pair geom1="{a}" geom2="{b}"/>' for a, b in pairs)
 
 
-def build_mjcf(n_cubes: int, physics: PhysicsSettings, render_distractors: int = 0) -> str:
+def build_mjcf(n_cubes: int, physics: PhysicsSettings, render_distractors: int = 0,
+               cube_mass: float = CUBE_MASS) -> str:
     """The scene as an MJCF string. `render_distractors` > 0 is for rendering only."""
     gx, gy, gz = GRIPPER_START
     z_lo, z_hi = PALM_MIN_Z - gz, GRIPPER_Z_MAX - gz
@@ -137,7 +141,7 @@ def build_mjcf(n_cubes: int, physics: PhysicsSettings, render_distractors: int =
               size="{FINGER_RADIUS}" mass="0.1" rgba="0.2 0.2 0.2 1"/>
       </body>
     </body>
-{_cube_bodies(n_cubes)}
+{_cube_bodies(n_cubes, cube_mass)}
 {_distractor_bodies(render_distractors)}
   </worldbody>
   <contact>

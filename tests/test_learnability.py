@@ -50,3 +50,13 @@ def test_probe_record_counts_only_goals_above_the_success_radius():
     assert out["lifted_goals"] == [2, 2]
     assert out["success_lifted"] == [0.5, 0.0]  # the on-table successes do not count
     assert out["success_all_air"] == [0.75, 0.5]
+
+
+def test_original_options_enter_the_identity_and_the_task():
+    bench = _load()
+    args = bench.parse(["--module", "push0", "--out", "x.json",
+                        "--original", "relative_cube_velocity", "gripper_start_height"])
+    assert bench.identity(args)["original"] == ["gripper_start_height", "relative_cube_velocity"]
+    assert "original" not in bench.identity(bench.parse(["--out", "x.json"]))  # old records
+    task = bench.task_for("push0", 0.0, args.original)
+    assert task.gripper_start_height == 0.2 and task.relative_cube_velocity
