@@ -18,6 +18,8 @@ After every epoch the record (`--out`, JSON) is rewritten and the whole training
 checkpointed under `--work-dir`; rerunning the same command resumes from the last checkpoint
 and extends the record, so a run can stop and go on later. `--epochs` may grow between runs;
 the other arguments must stay the same (the checkpoint's metadata is checked).
+`python benchmarks/learnability.py table --epoch 6 RECORD ...` prints the records' success at
+one epoch as a markdown table (the fidelity ablation's).
 
 For a Pick&Place module the record also holds a lift probe after every epoch: `--lift-goals`
 noise-free episodes per seed on goals drawn all in the air (table_goal_p 0, whatever the run
@@ -57,6 +59,32 @@ MODULES = {m.name: (m, max(m.cube, m.target) + 1) for m in _CHOICES}
 # Arguments that define the run: a resumed run must use the same ones.
 IDENTITY = ("module", "agent", "seeds", "n_envs", "cycles", "updates", "batch_size", "n_eval",
             "buffer_episodes", "table_goal_p", "original")
+
+
+def table(paths: list[pathlib.Path], epoch: int) -> str:
+    """Markdown: one row per record, its eval success at `epoch` (the fidelity ablation's
+    fixed budget), per seed and mean; a record short of `epoch` says how far it got."""
+    rows = ["| module | task options | seeds | env steps/seed | success per seed | mean | "
+            "lifted-goal success per seed |", "|---|---|---|---|---|---|---|"]
+    for path in paths:
+        r = json.loads(path.read_text())
+        ident = r["identity"]
+        options = ", ".join([f"original {o}" for o in ident.get("original", [])]
+                            + ([f"table_goal_p {ident['table_goal_p']}"]
+                               if "table_goal_p" in ident else [])) or "ours"
+        head = f"| {ident['module']} | {options} | {ident['seeds']} |"
+        if len(r["env_steps"]) < epoch:
+            rows.append(f"{head} {r['env_steps'][-1] if r['env_steps'] else 0} (epoch "
+                        f"{len(r['env_steps'])} of {epoch} so far) | | | |")
+            continue
+        success = r["success"][epoch - 1]
+        probes = r.get("lift_probe", {}).get("epochs", [])
+        probe = probes[epoch - 1] if len(probes) >= epoch else None
+        lifted = " / ".join(f"{x:.2f}" for x in probe["success_lifted"]) if probe else "-"
+        rows.append(f"{head} {r['env_steps'][epoch - 1]} | "
+                    f"{' / '.join(f'{x:.2f}' for x in success)} | {np.mean(success):.2f} | "
+                    f"{lifted} |")
+    return "\n".join(rows)
 
 
 def parse(argv=None) -> argparse.Namespace:
@@ -147,6 +175,15 @@ def fresh_record(args, task, config) -> dict:
 
 
 def main(argv=None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["table"]:  # table --epoch E RECORD ...
+        p = argparse.ArgumentParser(prog="learnability.py table",
+                                    description="markdown table of records at one epoch")
+        p.add_argument("--epoch", type=int, required=True)
+        p.add_argument("records", type=pathlib.Path, nargs="+")
+        t = p.parse_args(argv[1:])
+        print(table(t.records, t.epoch))
+        return
     args = parse(argv)
     runtime.enable_compile_cache()
     task = task_for(args.module, args.table_goal_p, args.original)

@@ -60,3 +60,17 @@ def test_original_options_enter_the_identity_and_the_task():
     assert "original" not in bench.identity(bench.parse(["--out", "x.json"]))  # old records
     task = bench.task_for("push0", 0.0, args.original)
     assert task.gripper_start_height == 0.2 and task.relative_cube_velocity
+
+
+def test_table_reads_each_record_at_one_epoch(tmp_path):
+    bench = _load()
+    ours = {"identity": {"module": "push0", "seeds": 2}, "env_steps": [10, 20],
+            "success": [[0.0, 0.1], [0.5, 0.3]]}
+    row = {"identity": {"module": "push0", "seeds": 2, "original": ["grip_from_qpos"]},
+           "env_steps": [10], "success": [[0.2, 0.2]]}
+    paths = [tmp_path / "a.json", tmp_path / "b.json"]
+    for path, record in zip(paths, (ours, row)):
+        path.write_text(json.dumps(record))
+    lines = bench.table(paths, 2).splitlines()
+    assert lines[2] == "| push0 | ours | 2 | 20 | 0.50 / 0.30 | 0.40 | - |"
+    assert "original grip_from_qpos" in lines[3] and "epoch 1 of 2 so far" in lines[3]
