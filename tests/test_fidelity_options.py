@@ -29,10 +29,11 @@ def _rollout(config):
 
 
 @pytest.fixture(scope="module")
-def runs():
-    """Ours and the original's options on the 2-cube task: one compile each."""
-    ours = tasks.paper_task(0)
-    return _rollout(ours), _rollout(dataclasses.replace(ours, **ORIGINAL_SETTINGS))
+def original_run():
+    """The original's options on a 1-cube task (one compile; ours is every other test's)."""
+    return _rollout(tasks.TaskConfig(n_cubes=1, modules=(tasks.Module(tasks.Kind.REACH),
+                                                         tasks.Module(tasks.Kind.PUSH, 0)),
+                                     **ORIGINAL_SETTINGS))
 
 
 def test_defaults_stay_out_of_the_resolved_config_and_set_ones_enter_it():
@@ -43,30 +44,26 @@ def test_defaults_stay_out_of_the_resolved_config_and_set_ones_enter_it():
     assert config["cube_mass"] == 2.0
 
 
-def test_original_options_take_effect(runs):
-    (env, (first, states)), (env_o, (first_o, states_o)) = runs
-    # Start height: the grip site starts that high above the table.
-    start = scene.TABLE_TOP_Z + scene.GRIP_START_HEIGHT
-    assert float(first.obs[2]) == pytest.approx(start, abs=1e-5)
-    assert float(first_o.obs[2]) == pytest.approx(scene.TABLE_TOP_Z + 0.2, abs=1e-5)
+def test_original_options_take_effect(original_run):
+    env, (first, states) = original_run
+    # Start height: the grip site starts that high above the table (ours: GRIP_START_HEIGHT).
+    assert float(first.obs[2]) == pytest.approx(scene.TABLE_TOP_Z + 0.2, abs=1e-5)
+    assert scene.GRIP_START_HEIGHT == pytest.approx(0.095)
     # Mass: the cubes' body mass in the model.
-    cube = mujoco.mj_name2id(env_o.mj_model, mujoco.mjtObj.mjOBJ_BODY, "cube0")
-    assert env_o.mj_model.body_mass[cube] == 2.0 and env.mj_model.body_mass[cube] == 0.1
-    ps, ps_o = states.pipeline_state, states_o.pipeline_state
-    # Grip position: ours is site_xpos (one substep old while moving), the original's is the
-    # joint positions now; the outcome (Reach's achieved goal) follows the observation.
-    now = np.asarray(env_o._grip_home + ps_o.qpos[:, :3])
-    np.testing.assert_allclose(states_o.obs[:, :3], now, atol=1e-6)
-    np.testing.assert_allclose(states_o.info["outcomes"][:, 0], now, atol=1e-6)
-    np.testing.assert_allclose(states.obs[:, :3], ps.site_xpos[:, env._grip_site], atol=1e-6)
-    assert np.abs(np.asarray(ps.site_xpos[:, env._grip_site] - env._grip_home - ps.qpos[:, :3])
-                  ).max() > 1e-3  # the lag the option removes is there
+    cube = mujoco.mj_name2id(env.mj_model, mujoco.mjtObj.mjOBJ_BODY, "cube0")
+    ours = tasks.make(tasks.TaskConfig(n_cubes=1, modules=(tasks.Module(tasks.Kind.REACH),)))
+    assert env.mj_model.body_mass[cube] == 2.0 and ours.mj_model.body_mass[cube] == 0.1
+    # Grip position: the joint positions now, in the observation and in the outcome (Reach's
+    # achieved goal); MuJoCo's site_xpos (ours) is one substep behind while the gripper moves.
+    ps = states.pipeline_state
+    now = np.asarray(env._grip_home + ps.qpos[:, :3])
+    np.testing.assert_allclose(states.obs[:, :3], now, atol=1e-6)
+    np.testing.assert_allclose(states.info["outcomes"][:, 0], now, atol=1e-6)
+    assert np.abs(np.asarray(ps.site_xpos[:, env._grip_site]) - now).max() > 1e-3
     # Cube linear velocity (obs 10 + 9:12 for cube 0): relative to the gripper's (obs 3:6).
-    dt = env_o.dt
-    v = env_o._cube_qvel[0]
-    np.testing.assert_allclose(states_o.obs[:, 19:22],
-                               ps_o.qvel[:, v:v + 3] * dt - ps_o.qvel[:, :3] * dt, atol=1e-6)
-    np.testing.assert_allclose(states.obs[:, 19:22], ps.qvel[:, v:v + 3] * dt, atol=1e-6)
+    v = env._cube_qvel[0]
+    np.testing.assert_allclose(states.obs[:, 19:22],
+                               (ps.qvel[:, v:v + 3] - ps.qvel[:, :3]) * env.dt, atol=1e-6)
 
 
 @pytest.mark.parametrize("kwargs, message", [(dict(cube_mass=0.0), "cube_mass"),
