@@ -163,11 +163,13 @@ class ModularFetchArm(PipelineEnv):
         grip, grip_vel = self._grip(ps), ps.qvel[:3] * dt
         parts = [grip, grip_vel, ps.qpos[3:5], ps.qvel[3:5] * dt]
         for a, v in zip(self._cube_qpos, self._cube_qvel):
-            pos, vel = ps.qpos[a:a + 3], ps.qvel[v:v + 3] * dt
+            # Traced in the order the parts appear (as before the options existed).
+            pos = ps.qpos[a:a + 3]
+            relative, euler = pos - grip, brax_math.quat_to_euler(ps.qpos[a + 3:a + 7])
+            vel = ps.qvel[v:v + 3] * dt
             if self.config.relative_cube_velocity:
                 vel = vel - grip_vel
-            parts += [pos, pos - grip, brax_math.quat_to_euler(ps.qpos[a + 3:a + 7]),
-                      vel, ps.qvel[v + 3:v + 6] * dt]
+            parts += [pos, relative, euler, vel, ps.qvel[v + 3:v + 6] * dt]
         parts.append(dis.reshape(-1))
         return jnp.concatenate(parts)
 
