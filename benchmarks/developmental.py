@@ -107,7 +107,10 @@ def main(argv=None) -> None:
         print(f"epoch {record['epochs'][-1]}: {steps} env steps, success {dict(zip(names, last))}"
               f", {record['wall_s'][-1]:.0f} s", flush=True)
 
-    runner.run_cell(cell, str(args.work_dir), chunk_epochs=args.chunk_epochs, on_chunk=write)
+    result = runner.run_cell(cell, str(args.work_dir), chunk_epochs=args.chunk_epochs,
+                             on_chunk=write)
+    if result.resumed_from_epoch == cell.train.n_epochs:  # finished before (e.g. by the CLI)
+        write(result.records, result.epoch_wall)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,8 @@ the other arguments must stay the same (the checkpoint's metadata is checked).
 one epoch as a markdown table (the fidelity ablation's).
 
 For a Pick&Place module the record also holds a lift probe after every epoch: `--lift-goals`
-noise-free episodes per seed on goals drawn all in the air (table_goal_p 0, whatever the run
+noise-free episodes per seed (a few seconds, counted in the epoch's wall time) on goals drawn
+all in the air (table_goal_p 0, whatever the run
 trains on), each goal's height above the resting cube and its success. A goal more than the
 success radius above the resting height cannot be reached with the cube on the table, so
 success on those goals shows grasping, which the run's mean success (half of it on the table)
@@ -58,7 +59,9 @@ _CHOICES = (mod.Module(mod.Kind.PUSH, 0), mod.Module(mod.Kind.PUSH, 1),
 MODULES = {m.name: (m, max(m.cube, m.target) + 1) for m in _CHOICES}
 # Arguments that define the run: a resumed run must use the same ones.
 IDENTITY = ("module", "agent", "seeds", "n_envs", "cycles", "updates", "batch_size", "n_eval",
-            "buffer_episodes", "table_goal_p", "original")
+            "buffer_episodes", "table_goal_p", "original", "lift_goals")
+# Options added after runs were recorded: at these values they stay out of the identity.
+LATER_DEFAULTS = {"table_goal_p": 0.0, "original": [], "lift_goals": 100}
 
 
 def table(paths: list[pathlib.Path], epoch: int) -> str:
@@ -134,8 +137,8 @@ def identity(args) -> dict:
     """The arguments a resumed run must share (an option at its default is left out, so runs
     recorded before the option existed still resume)."""
     out = {name: getattr(args, name) for name in IDENTITY}
-    out["original"] = sorted(out["original"])
-    for name, default in (("table_goal_p", 0.0), ("original", [])):
+    out["original"] = sorted(set(out["original"]))
+    for name, default in LATER_DEFAULTS.items():
         if out[name] == default:
             del out[name]
     return out

@@ -27,11 +27,12 @@ class TaskConfig:
     table_goal_p: float = added_field(0.0, legacy=0.0)
     # Where this task departs from the original code (SPEC section 1); each default is ours, and
     # the learnability benchmark's fidelity ablation sets the original's, one per row.
-    cube_mass: float = added_field(scene.CUBE_MASS)  # kg; the original's cubes weigh 2 kg
+    # legacy: the value before the option existed, a literal so ids never move with a default.
+    cube_mass: float = added_field(scene.CUBE_MASS, legacy=0.1)  # kg; the original's: 2 kg
     # Grip-site height above the table at reset; the original starts 0.2 m above the table.
-    gripper_start_height: float = added_field(scene.GRIP_START_HEIGHT)
+    gripper_start_height: float = added_field(scene.GRIP_START_HEIGHT, legacy=0.095)
     # The grip position (observation and outcome) from the joint positions at the end of the
-    # step; off, from MuJoCo's site_xpos, which after mjx.step is one substep old (~1 cm).
+    # step; off, from MuJoCo's site_xpos, which after mjx.step is one substep old (up to ~1 cm).
     grip_from_qpos: bool = added_field(False)
     # Cube linear velocity relative to the gripper's, as Fetch and the original; off: absolute.
     relative_cube_velocity: bool = added_field(False)

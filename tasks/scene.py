@@ -25,7 +25,7 @@ FINGER_OPEN = 0.06  # finger joint range [0, FINGER_OPEN]; a held cube stops the
 PALM_MIN_Z = TABLE_TOP_Z + 0.002 + FINGER_LENGTH + FINGER_RADIUS
 CUBE_MASS = 0.1  # kg (the original's: 2 kg; TaskConfig.cube_mass)
 # The grip site's height above the table at reset with the gripper body at GRIPPER_START.
-GRIP_START_HEIGHT = GRIPPER_START[2] + GRIP_SITE_OFFSET_Z - TABLE_TOP_Z
+GRIP_START_HEIGHT = round(GRIPPER_START[2] + GRIP_SITE_OFFSET_Z - TABLE_TOP_Z, 6)  # 0.095
 GRIPPER_XY_RANGE = 0.25  # reach of the gripper around its start, metres
 GRIPPER_Z_MAX = TABLE_TOP_Z + 0.5
 

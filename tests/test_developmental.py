@@ -7,6 +7,8 @@ import pathlib
 
 import numpy as np
 
+from curious_bench.baselines import checkpoint
+
 SCRIPT = pathlib.Path(__file__).parents[1] / "benchmarks" / "developmental.py"
 
 
@@ -38,6 +40,16 @@ def test_record_and_figure_every_chunk_then_resume(tmp_path, capsys):
         assert np.asarray(record[key]).shape == (2, n), key
     assert len(record["first_reached"]["0.5"]) == n and "versions" in record
     assert out.with_suffix(".png").stat().st_size > 0
-    bench.main(args)  # the cell is done: it resumes at its end and trains nothing
-    assert capsys.readouterr().out.count("env steps, success") == 0
-    assert json.loads(out.read_text()) == record
+    # Resumed after its first chunk (the last checkpoint gone): one more chunk, the same record.
+    directory = tmp_path / "work" / "checkpoints" / record["cell_id"]
+    checkpoint.delete(directory, 2)
+    out.unlink()
+    bench.main(args)
+    assert capsys.readouterr().out.count("env steps, success") == 1
+    resumed = json.loads(out.read_text())
+    assert {k: v for k, v in resumed.items() if k != "wall_s"} == \
+        {k: v for k, v in record.items() if k != "wall_s"}
+    out.unlink()  # the cell is done: nothing is trained, and its record is written again
+    bench.main(args)
+    assert capsys.readouterr().out.count("env steps, success") == 1
+    assert json.loads(out.read_text())["eval_success"] == record["eval_success"]

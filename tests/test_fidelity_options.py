@@ -48,6 +48,8 @@ def test_original_options_take_effect(original_run):
     env, (first, states) = original_run
     # Start height: the grip site starts that high above the table (ours: GRIP_START_HEIGHT).
     assert float(first.obs[2]) == pytest.approx(scene.TABLE_TOP_Z + 0.2, abs=1e-5)
+    site = first.pipeline_state.site_xpos[env._grip_site]  # MuJoCo's own kinematics agree
+    assert float(site[2]) == pytest.approx(scene.TABLE_TOP_Z + 0.2, abs=1e-5)
     assert scene.GRIP_START_HEIGHT == pytest.approx(0.095)
     # Mass: the cubes' body mass in the model.
     cube = mujoco.mj_name2id(env.mj_model, mujoco.mjtObj.mjOBJ_BODY, "cube0")
