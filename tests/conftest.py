@@ -1,6 +1,9 @@
 """Shared fixtures. Compiled programs are shared across tests (session scope) and JAX's
 persistent compilation cache is on, so a second run of the suite skips most compilation."""
 
+import importlib.util
+import pathlib
+
 import pytest
 
 from curious_bench.runtime import enable_compile_cache
@@ -36,3 +39,16 @@ def reach_run(tmp_path_factory):
     with Store(root / "results.sqlite") as store:
         (result,) = runner.run_cells([cell], store, root / "work")
     return root / "results.sqlite", root / "work", result
+
+
+@pytest.fixture(scope="session")
+def benchmark_script():
+    """`load(name)`: benchmarks/<name>.py imported as a module (the scripts are no package)."""
+    def load(name: str):
+        path = pathlib.Path(__file__).parents[1] / "benchmarks" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load

@@ -1,33 +1,22 @@
 """benchmarks/developmental.py at the smoke budget on the stand-in: the record and the Fig. 2
 figure are written after every chunk from the runner's cell, and a rerun resumes that cell."""
 
-import importlib.util
 import json
-import pathlib
 
 import numpy as np
 
 from curious_bench.baselines import checkpoint
 
-SCRIPT = pathlib.Path(__file__).parents[1] / "benchmarks" / "developmental.py"
 
-
-def _load():
-    spec = importlib.util.spec_from_file_location("developmental", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_crossings_first_epoch_at_or_above_each_threshold():
-    bench = _load()
+def test_crossings_first_epoch_at_or_above_each_threshold(benchmark_script):
+    bench = benchmark_script("developmental")
     success = np.array([[0.2, 0.6, np.nan], [0.95, 0.5, np.nan], [0.5, 0.8, np.nan]])
     out = bench.crossings(success, np.array([10, 20, 30]))
     assert out["0.5"] == [20, 10, None] and out["0.9"] == [20, None, None]
 
 
-def test_record_and_figure_every_chunk_then_resume(tmp_path, capsys):
-    bench = _load()
+def test_record_and_figure_every_chunk_then_resume(benchmark_script, tmp_path, capsys):
+    bench = benchmark_script("developmental")
     out = tmp_path / "dev.json"
     args = ["--protocol", "smoke", "--task", "PointPush-Standin-v1", "--agent", "curious",
             "--chunk-epochs", "1", "--work-dir", str(tmp_path / "work"), "--out", str(out)]

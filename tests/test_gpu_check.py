@@ -1,17 +1,11 @@
 """benchmarks/gpu_check.py at a tiny size on the CPU (the stand-in task): it runs end to end
 and writes every field of its record, so the GPU run, when a GPU is lent, is one command."""
 
-import importlib.util
 import json
-import pathlib
-
-SCRIPT = pathlib.Path(__file__).parents[1] / "benchmarks" / "gpu_check.py"
 
 
-def test_gpu_check_tiny_writes_its_record(tmp_path):
-    spec = importlib.util.spec_from_file_location("gpu_check", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+def test_gpu_check_tiny_writes_its_record(benchmark_script, tmp_path):
+    module = benchmark_script("gpu_check")
     out = tmp_path / "gpu_check.json"
     module.main(["--tiny", "--task", "PointPush-Standin-v1", "--out", str(out)])
     record = json.loads(out.read_text())

@@ -1,28 +1,19 @@
 """benchmarks/learnability.py at a tiny size: the record is written every epoch, a rerun with
 more epochs resumes from the checkpoint and extends it, and other arguments are refused."""
 
-import importlib.util
 import json
-import pathlib
 
 import numpy as np
 import pytest
 
-SCRIPT = pathlib.Path(__file__).parents[1] / "benchmarks" / "learnability.py"
 TINY = ["--module", "pickplace0", "--table-goal-p", "0.5", "--seeds", "2", "--n-envs", "2",
         "--cycles", "1", "--updates", "1", "--batch-size", "16", "--n-eval", "2",
         "--buffer-episodes", "8", "--lift-goals", "4"]
 
 
-def _load():
-    spec = importlib.util.spec_from_file_location("learnability", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
-
-def test_record_every_epoch_and_resume(tmp_path):
-    bench = _load()
+def test_record_every_epoch_and_resume(benchmark_script, tmp_path):
+    bench = benchmark_script("learnability")
     out, work = tmp_path / "curve.json", tmp_path / "work"
     args = [*TINY, "--out", str(out), "--work-dir", str(work)]
     bench.main([*args, "--epochs", "2"])
@@ -42,8 +33,8 @@ def test_record_every_epoch_and_resume(tmp_path):
         bench.main([*args, "--epochs", "4", "--seeds", "3"])
 
 
-def test_probe_record_counts_only_goals_above_the_success_radius():
-    bench = _load()
+def test_probe_record_counts_only_goals_above_the_success_radius(benchmark_script):
+    bench = benchmark_script("learnability")
     heights = np.array([[0.01, 0.2, 0.3, 0.04], [0.06, 0.07, 0.0, 0.0]])
     success = np.array([[1.0, 1.0, 0.0, 1.0], [0.0, 0.0, 1.0, 1.0]])
     out = bench.probe_record(heights, success)
@@ -52,8 +43,8 @@ def test_probe_record_counts_only_goals_above_the_success_radius():
     assert out["success_all_air"] == [0.75, 0.5]
 
 
-def test_original_options_enter_the_identity_and_the_task():
-    bench = _load()
+def test_original_options_enter_the_identity_and_the_task(benchmark_script):
+    bench = benchmark_script("learnability")
     args = bench.parse(["--module", "push0", "--out", "x.json",
                         "--original", "relative_cube_velocity", "gripper_start_height"])
     assert bench.identity(args)["original"] == ["gripper_start_height", "relative_cube_velocity"]
@@ -62,8 +53,8 @@ def test_original_options_enter_the_identity_and_the_task():
     assert task.gripper_start_height == 0.2 and task.relative_cube_velocity
 
 
-def test_table_reads_each_record_at_one_epoch(tmp_path):
-    bench = _load()
+def test_table_reads_each_record_at_one_epoch(benchmark_script, tmp_path):
+    bench = benchmark_script("learnability")
     ours = {"identity": {"module": "push0", "seeds": 2}, "env_steps": [10, 20],
             "success": [[0.0, 0.1], [0.5, 0.3]]}
     row = {"identity": {"module": "push0", "seeds": 2, "original": ["grip_from_qpos"]},

@@ -1,31 +1,20 @@
 """benchmarks/learner_peak.py at a tiny size: every ratio is computed from its two timings and
 the FLOP counts are the shapes' (matmul) and XLA's (update)."""
 
-import importlib.util
 import json
-import pathlib
-
-SCRIPT = pathlib.Path(__file__).parents[1] / "benchmarks" / "learner_peak.py"
 
 
-def _module():
-    spec = importlib.util.spec_from_file_location("learner_peak", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_layer_shapes_are_the_actor_and_critic_denses():
-    shapes = _module().layer_shapes(10, 4, (256, 256, 256))
+def test_layer_shapes_are_the_actor_and_critic_denses(benchmark_script):
+    shapes = benchmark_script("learner_peak").layer_shapes(10, 4, (256, 256, 256))
     assert shapes == [(10, 256), (256, 256), (256, 256), (256, 4),
                       (14, 256), (256, 256), (256, 256), (256, 1)]
 
 
-def test_tiny_run_writes_consistent_ratios(tmp_path):
+def test_tiny_run_writes_consistent_ratios(benchmark_script, tmp_path):
     # The stand-in has no MuJoCo model, so the physics part is skipped (it runs on Fetch ids)
     out = tmp_path / "peak.json"
-    _module().main(["--task", "PointPush-Standin-v1", "--batch", "64", "--repeats", "2",
-                    "--out", str(out)])
+    benchmark_script("learner_peak").main(["--task", "PointPush-Standin-v1", "--batch", "64",
+                                           "--repeats", "2", "--out", str(out)])
     r = json.loads(out.read_text())
     m, lr = r["matmul"], r["learner"]
     assert "physics" not in r
