@@ -7,6 +7,8 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
 
     smoke  CI, about a minute: the pure-JAX stand-in task, tiny budget
     quick  a CPU user's hour: the 4-module task, and Reach among 15 distractors; 5 seeds
+    allocation  Reach among 15 distractors with 8 self-evaluations per module and epoch: does
+           selection put the updates where the learnable module is (finding 2); 5 seeds
     paper  SPEC §3: 10 seeds at the original budget, batch 4 864 (GPU or cluster)
 
 A scaling study is a protocol too, one whose tasks are the points of two series (`Point`:
@@ -46,6 +48,14 @@ BUDGETS: dict[str, TrainConfig] = {
     # per seed, every episode kept. Measured cost on 2 cores: about 25 s per epoch for 5 seeds.
     "quick": TrainConfig(n_envs=32, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                          batch_size=256, buffer_episodes=1_600, n_eval=20),
+    # allocation v1: quick's updates (600 at batch 256 per epoch, 10 epochs) with 8x its
+    # rollouts (1 280 per epoch), so that on 16 modules each module gets 8 self-evaluations per
+    # epoch instead of 1: LP can then see Reach's first successes while uniform selection still
+    # spends 15/16 of its updates on distractors. Rollouts are the cheap part on a CPU (physics
+    # about 5 500 env steps/s with 1 cube): 640 000 env steps and 1.54 M sample-updates per
+    # seed, every episode kept. Sized from `tier_summary` before any run of it.
+    "allocation": TrainConfig(n_envs=256, n_epochs=10, cycles_per_epoch=5, n_updates=120,
+                              batch_size=256, buffer_episodes=12_800, n_eval=20),
     # The reduced scaling study v3: quick's budget.
     "scaling-reduced": TrainConfig(n_envs=32, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                                    batch_size=256, buffer_episodes=1_600, n_eval=20),
@@ -214,6 +224,13 @@ def _protocols() -> dict[str, Protocol]:
                           "15 distractors (16 modules), 5 seeds",
                           (tasks.fetch_id("1A15D"), tasks.fetch_id("4M")), quick_agents,
                           tuple(range(5)), BUDGETS["quick"]),
+        # Quick's agents on Reach among 15 distractors, with enough self-evaluations per module
+        # and epoch for LP to act before uniform selection has learned Reach (finding 2).
+        "allocation": Protocol("allocation", 1, "module selection on a CPU: Reach among 15 "
+                               "distractors, quick's updates with 8x its rollouts (8 "
+                               "self-evaluations per module and epoch), 5 seeds",
+                               (tasks.fetch_id("1A15D"),), quick_agents, tuple(range(5)),
+                               BUDGETS["allocation"]),
         "paper": Protocol("paper", 3, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,
                           tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),

@@ -23,7 +23,7 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
             continue
         assert "test-late-agent" in p.agents
         users = {a for a in agents.list_agents() if a not in agents.SHIPPED}
-        expected = ({*proto.QUICK_AGENTS, *users} if name == "quick"
+        expected = ({*proto.QUICK_AGENTS, *users} if name in ("quick", "allocation")
                     else set(agents.list_agents()))
         assert set(p.agents) == expected
         assert len(p.cells()) == len(p.tasks) * len(p.agents)
@@ -60,6 +60,22 @@ def test_quick_protocol_can_reach_alpha_and_lets_lp_see_the_module_being_learned
     tier = proto.tier_summary(p.train, 16)
     assert tier["env_steps"] == 80_000 and tier["sample_updates"] == 1_536_000
     assert tier["self_evals_per_module_per_epoch"] == pytest.approx(1.0)
+
+
+def test_allocation_protocol_gives_lp_several_self_evaluations_per_module_and_epoch():
+    from curious_bench import tasks
+
+    p = proto.get_protocol("allocation")
+    assert len(p.seeds) >= 5 and p.tasks == (tasks.fetch_id("1A15D"),)
+    n = len(tasks.task_config(p.tasks[0]).modules)
+    tier = proto.tier_summary(p.train, n, agents.get("curious").self_eval_p)
+    quick = proto.tier_summary(proto.get_protocol("quick").train, n)
+    # quick's updates, 8x its rollouts: 8 self-evaluations per module per epoch on 16 modules
+    assert tier["sample_updates"] == quick["sample_updates"] == 1_536_000
+    assert tier["env_steps"] == 8 * quick["env_steps"] == 640_000
+    assert tier["self_evals_per_module_per_epoch"] == pytest.approx(8.0)
+    # every episode of the run is kept, as in quick
+    assert p.train.buffer_episodes == p.train.n_envs * p.train.cycles_per_epoch * p.train.n_epochs
 
 
 def test_trial_ids_hash_the_resolved_config():
