@@ -8,7 +8,7 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
     smoke  CI, about a minute: the pure-JAX stand-in task, tiny budget
     quick  a CPU user's hour: the 4-module task, and Reach among 15 distractors; 5 seeds
     allocation  Reach among 15 distractors with 8 self-evaluations per module and epoch: does
-           selection put the updates where the learnable module is (finding 2); 5 seeds
+           selection put the updates where the learnable module is (finding 2); 10 seeds
     paper  SPEC §3: 10 seeds at the original budget, batch 4 864 (GPU or cluster)
 
 A scaling study is a protocol too, one whose tasks are the points of two series (`Point`:
@@ -178,6 +178,7 @@ class CellSpec:
 
 
 QUICK_AGENTS = ("curious", "muvfa-random", "her-flat", "inverse-competence")
+ALLOCATION_AGENTS = ("curious", "muvfa-random", "inverse-competence")  # the selecting ones
 
 
 def scaling_study(name: str, version: int, description: str, points: tuple[Point, ...],
@@ -214,7 +215,9 @@ def _studies() -> list[Protocol]:
 def _protocols() -> dict[str, Protocol]:
     # Resolved when asked, so late registrations count.
     every_agent = tuple(agent_registry.list_agents())
-    quick_agents = QUICK_AGENTS + tuple(a for a in every_agent if a not in agent_registry.SHIPPED)
+    users = tuple(a for a in every_agent if a not in agent_registry.SHIPPED)
+    quick_agents = QUICK_AGENTS + users
+    allocation_agents = ALLOCATION_AGENTS + users
     return {
         "smoke": Protocol("smoke", 1, "CI, about a minute: stand-in task, every agent, tiny budget",
                           (STANDIN_TASK,), every_agent, (0, 1), BUDGETS["smoke"]),
@@ -224,12 +227,16 @@ def _protocols() -> dict[str, Protocol]:
                           "15 distractors (16 modules), 5 seeds",
                           (tasks.fetch_id("1A15D"), tasks.fetch_id("4M")), quick_agents,
                           tuple(range(5)), BUDGETS["quick"]),
-        # Quick's agents on Reach among 15 distractors, with enough self-evaluations per module
-        # and epoch for LP to act before uniform selection has learned Reach (finding 2).
+        # The agents that select modules, and every user agent, on Reach among 15 distractors
+        # with enough self-evaluations per module and epoch for LP to act before uniform
+        # selection has learned Reach (finding 2). Flat HER selects nothing: quick has it.
+        # Seeds: v1 first ran seeds 0-4 (curious's AUC above muvfa-random's in each, p = 0.028,
+        # not significant); seeds 5-9 were added after that look (a trial's id does not depend
+        # on the other seeds), so its 10-seed test is a second look (README).
         "allocation": Protocol("allocation", 1, "module selection on a CPU: Reach among 15 "
                                "distractors, quick's updates with 8x its rollouts (8 "
-                               "self-evaluations per module and epoch), 5 seeds",
-                               (tasks.fetch_id("1A15D"),), quick_agents, tuple(range(5)),
+                               "self-evaluations per module and epoch), 10 seeds",
+                               (tasks.fetch_id("1A15D"),), allocation_agents, tuple(range(10)),
                                BUDGETS["allocation"]),
         "paper": Protocol("paper", 3, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,

@@ -12,7 +12,8 @@ from curious_bench.baselines import agents
 def test_every_protocol_runs_every_user_agent(monkeypatch):
     # A late registration (an agent of the user's own, imported before the run) joins every
     # protocol; monkeypatch unregisters it afterwards. Quick runs the four reference agents
-    # (its measured hour) and the user's; the others run every registered agent.
+    # (its measured hour) and the user's, allocation the three that select modules and the
+    # user's; the others run every registered agent.
     extra = dataclasses.replace(agents.get("curious"), name="test-late-agent")
     monkeypatch.setattr(agents._AGENTS, "_items", {**agents._AGENTS._items, extra.name: extra})
     assert "curious-td3" in agents.SHIPPED and extra.name not in agents.SHIPPED
@@ -23,7 +24,8 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
             continue
         assert "test-late-agent" in p.agents
         users = {a for a in agents.list_agents() if a not in agents.SHIPPED}
-        expected = ({*proto.QUICK_AGENTS, *users} if name in ("quick", "allocation")
+        reference = {"quick": proto.QUICK_AGENTS, "allocation": proto.ALLOCATION_AGENTS}
+        expected = ({*reference[name], *users} if name in reference
                     else set(agents.list_agents()))
         assert set(p.agents) == expected
         assert len(p.cells()) == len(p.tasks) * len(p.agents)
@@ -67,6 +69,7 @@ def test_allocation_protocol_gives_lp_several_self_evaluations_per_module_and_ep
 
     p = proto.get_protocol("allocation")
     assert len(p.seeds) >= 5 and p.tasks == (tasks.fetch_id("1A15D"),)
+    assert "her-flat" not in p.agents  # it selects no module: quick compares it
     n = len(tasks.task_config(p.tasks[0]).modules)
     tier = proto.tier_summary(p.train, n, agents.get("curious").self_eval_p)
     quick = proto.tier_summary(proto.get_protocol("quick").train, n)
