@@ -74,11 +74,13 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
     checkpoint under WORK_DIR/checkpoints/.
 
     Args:
-        protocol: quick (the default benchmark: about an hour of a 2-core CPU), smoke (CI, a
-            minute) or paper (SPEC budget).
+        protocol: quick (the default benchmark: about an hour of a 2-core CPU), allocation
+            (module selection on Reach among 15 distractors, 10 seeds: about 22 minutes per
+            agent), smoke (CI, a minute), paper (SPEC budget) or a scaling-* study.
         task: only these task ids (default: the protocol's).
         agent: only these agents, registered ones of any kind (default: the protocol's: every
-            registered agent, or for quick its four reference agents).
+            registered agent, or the reference agents and plug-ins for quick (four) and
+            allocation (the three that select modules)).
         seeds: explicit seeds (default: the protocol's).
         n_seeds: seeds 0..n-1 instead of the protocol's.
         store: the SQLite results store (created if missing; a foreign file is refused).
