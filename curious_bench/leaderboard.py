@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import html
 import json
+import math
 import pathlib
 from collections import defaultdict
 from typing import NamedTuple
@@ -67,6 +68,10 @@ class Row:
         default_factory=dict)
     final_mark: str = ""
     auc_mark: str = ""
+    # One-tailed exact Mann-Whitney p against the baseline, each direction: (better, worse).
+    # NaN where there is nothing to compare (the baseline itself, no baseline, no finite value).
+    final_p: tuple[float, float] = (math.nan, math.nan)
+    auc_p: tuple[float, float] = (math.nan, math.nan)
     failed_epochs: tuple[int, ...] = ()  # seeds whose training diverged: the epoch of each
 
 
@@ -147,6 +152,8 @@ def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str)
             mine = groups[key]
             row.final_mark = stats.mark([_final(t) for t in mine], [_final(t) for t in base])
             row.auc_mark = stats.mark([_auc(t) for t in mine], [_auc(t) for t in base])
+            row.final_p = _pvalues([_final(t) for t in mine], [_final(t) for t in base])
+            row.auc_p = _pvalues([_auc(t) for t in mine], [_auc(t) for t in base])
             for threshold in stats.COMPETENCE_THRESHOLDS:
                 theirs = competence_times(base, threshold)
                 for name, c in competence_times(mine, threshold).items():
@@ -154,6 +161,13 @@ def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str)
                         median, censored, _ = row.times[name, threshold]
                         row.times[name, threshold] = (median, censored,
                                                       stats.time_mark(c, theirs[name]))
+
+
+def _pvalues(mine: list[float], base: list[float]) -> tuple[float, float]:
+    """(p that `mine` is better, p that it is worse), the tests behind the marks."""
+    if not (np.isfinite(mine).any() and np.isfinite(base).any()):
+        return (math.nan, math.nan)
+    return (stats.mann_whitney(mine, base).pvalue, stats.mann_whitney(base, mine).pvalue)
 
 
 def failed_row(key: Key, failed: list[Trial]) -> Row:
@@ -205,7 +219,9 @@ def notes(baseline: str) -> str:
             f"{stats.ALPHA}): ▲ better, ▼ worse, no mark: no significant difference, "
             f"{stats.NOT_TESTABLE}: too few seeds for alpha = {stats.ALPHA} (even complete "
             f"separation gives p >= alpha: 3 vs 3 seeds gives at best p = "
-            f"{stats.min_pvalue(3, 3):.2f}), {NO_BASELINE}: `{baseline}` has no trials there. "
+            f"{stats.min_pvalue(3, 3):.2f}), {NO_BASELINE}: `{baseline}` has no trials there; "
+            f"`leaderboard.csv` gives the exact one-tailed p of each test, both directions "
+            f"(`final_p_better`, `final_p_worse`, `auc_p_better`, `auc_p_worse`). "
             f"Budget: a hash of the training budget; rows with different hashes are different "
             f"runs. Wall time is the whole cell's (its seeds run vmapped in one program), "
             f"compilation included. Time to competence: the env steps (per seed) at which a "
@@ -332,8 +348,9 @@ def to_csv(rows: list[Row]) -> str:
     modules = sorted({m for r in rows for m in r.modules})
     header = (["protocol", "protocol_version", "budget", "task", "agent", "seeds", "final",
                      "final_ci95_t", "final_iqm",
-                     "final_iqm_lo", "final_iqm_hi", "final_mark", "auc", "auc_ci95_t",
-                     "auc_mark", *[f"final_{m}" for m in modules],
+                     "final_iqm_lo", "final_iqm_hi", "final_mark", "final_p_better",
+                     "final_p_worse", "auc", "auc_ci95_t", "auc_mark", "auc_p_better",
+                     "auc_p_worse", *[f"final_{m}" for m in modules],
                      *[f"t{round(100 * h)}_{m}{part}" for m in modules
                        for h in stats.COMPETENCE_THRESHOLDS
                        for part in ("", "_censored", "_mark")],
@@ -344,7 +361,8 @@ def to_csv(rows: list[Row]) -> str:
         times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
                  for v in r.times.get((m, h), ("", "", ""))]
         return [r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final, r.final_ci,
-                r.final_iqm, *r.final_iqm_ci, r.final_mark, r.auc, r.auc_ci, r.auc_mark,
+                r.final_iqm, *r.final_iqm_ci, r.final_mark, *r.final_p, r.auc, r.auc_ci,
+                r.auc_mark, *r.auc_p,
                 *[r.modules.get(m, "") for m in modules], *times, r.env_steps, r.wall_time,
                 r.device, len(r.failed_epochs), " ".join(map(str, r.failed_epochs))]
 

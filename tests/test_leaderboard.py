@@ -1,6 +1,8 @@
 """Leaderboard grouping, marks and tables from a synthetic store (no training)."""
 
+import csv
 import dataclasses
+import io
 import json
 
 import numpy as np
@@ -88,6 +90,14 @@ def test_enough_seeds_get_a_mark(store):
         _trial(store, "muvfa-random", seed, 0.1 + 0.01 * seed)
     rows = {r.agent: r for r in lb.build_rows(store.trials())}
     assert rows["curious"].final_mark == "▲" and rows["curious"].auc_mark == "▲"
+    # the p behind each mark, both tails, exact: complete separation of 5 vs 5 is 1/252
+    assert rows["curious"].final_p[0] == pytest.approx(1 / 252)
+    assert rows["curious"].final_p[1] == pytest.approx(1.0)
+    assert rows["curious"].auc_p[0] == pytest.approx(1 / 252)
+    assert all(np.isnan(rows["muvfa-random"].final_p))  # the baseline is not tested
+    csv_rows = {r["agent"]: r for r in csv.DictReader(io.StringIO(lb.to_csv(list(rows.values()))))}
+    assert float(csv_rows["curious"]["auc_p_better"]) == pytest.approx(1 / 252)
+    assert float(csv_rows["curious"]["final_p_worse"]) == pytest.approx(1.0)
 
 
 def test_per_module_success_ignores_unevaluated_seeds(store):
