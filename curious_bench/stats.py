@@ -5,8 +5,8 @@
 - `seed_ci`: the 95 % Student-t CI of a mean over seeds, t(0.975, n - 1) standard errors with n
   the seeds with a finite value (with 2-3 seeds, 1.96 would be far too narrow).
 - `mann_whitney`: one-tailed Mann-Whitney U (is `x` stochastically greater than `y`?), its
-  exact permutation p-value (ties included), compared at alpha = 0.01 (SPEC §3); `welch`:
-  Welch's unequal-variance t-test.
+  exact permutation p-value (ties included; counted, not sampled, at any number of seeds),
+  compared at alpha = 0.01 (SPEC §3); `welch`: Welch's unequal-variance t-test.
 - `significance`: a mark from the Mann-Whitney test, or `NOT_TESTABLE` when so few seeds that
   even complete separation cannot reach alpha (`min_pvalue`).
 - `iqm` / `iqm_ci`: interquartile mean (25 % trimmed mean) with a percentile-bootstrap CI.
@@ -61,15 +61,32 @@ def seed_ci(x, axis: int = 0, confidence: float = 0.95):
 
 
 def mann_whitney(x, y) -> Test:
-    """One-tailed Mann-Whitney U of H1: `x` tends to be larger than `y` (U is x's statistic)."""
+    """One-tailed Mann-Whitney U of H1: `x` tends to be larger than `y` (U is x's statistic),
+    with the exact permutation p-value, ties included.
+
+    Hand-written because neither of scipy's exact options fits: `method="exact"` assumes no
+    ties, yet censored times and saturated success rates nearly always tie (its normal
+    fallback can give p < 0.01 at 5 vs 5 seeds where the exact p is 0.024), and
+    `PermutationMethod()` draws 9 999 random permutations once there are more distinct ones
+    (10 vs 10 seeds: 184 756), so its p changes from run to run; made exhaustive it takes about
+    a second per test at 10 vs 10. Here the null distribution of x's rank sum is counted
+    exactly by dynamic programming over the pooled midranks (`tests/test_stats.py` checks it
+    against scipy's exhaustive permutation test)."""
     x, y = _sample(x, "x"), _sample(y, "y")
-    if np.ptp(np.concatenate([x, y])) == 0:  # all tied: no evidence either way
-        return Test(x.size * y.size / 2.0, 1.0)
-    # The exact permutation distribution, ties included: scipy's default falls back to the
-    # normal approximation whenever values tie (censored times and saturated success rates
-    # nearly always do), which at 5 vs 5 seeds can report p < 0.01 where the exact p is 0.024.
-    res = stats.mannwhitneyu(x, y, alternative="greater", method=stats.PermutationMethod())
-    return Test(float(res.statistic), float(res.pvalue))
+    n = x.size
+    # Doubled midranks are integers, so rank sums index an array.
+    ranks2 = np.rint(2.0 * stats.rankdata(np.concatenate([x, y]))).astype(np.int64)
+    observed = int(ranks2[:n].sum())
+    u = observed / 2.0 - n * (n + 1) / 2.0
+    if np.ptp(ranks2) == 0:  # all tied: no evidence either way
+        return Test(u, 1.0)
+    # ways[k, s]: the number of k-subsets of the pooled values whose doubled rank sum is s.
+    ways = np.zeros((n + 1, int(ranks2.sum()) + 1))
+    ways[0, 0] = 1.0
+    for r in ranks2:
+        ways[1:, r:] = ways[1:, r:] + ways[:-1, :-r]  # the right side is read before writing
+    pvalue = ways[n, observed:].sum() / math.comb(ranks2.size, n)
+    return Test(u, float(min(pvalue, 1.0)))
 
 
 def welch(x, y, alternative: str = "two-sided") -> Test:
@@ -222,6 +239,15 @@ def time_significance(steps, censored, base_steps, base_censored, alpha: float =
                             np.concatenate([censored, base_censored]))
     mine, base = pooled[:len(steps)], pooled[len(steps):]
     return significance(-mine, -base, alpha)
+
+
+def time_pvalues(steps, censored, base_steps, base_censored) -> tuple[float, float]:
+    """(p that these times are shorter than the baseline's, p that they are longer): the
+    one-tailed tests behind `time_significance`, on the same `censored_ranks`."""
+    pooled = censored_ranks(np.concatenate([steps, base_steps]),
+                            np.concatenate([censored, base_censored]))
+    mine, base = pooled[:len(steps)], pooled[len(steps):]
+    return mann_whitney(-mine, -base).pvalue, mann_whitney(mine, base).pvalue
 
 
 def median_time(steps, censored) -> tuple[float, bool]:

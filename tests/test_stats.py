@@ -164,6 +164,9 @@ def test_time_significance_lower_is_better_with_censoring():
     last = np.full(5, budget)
     assert stats.time_significance(last, none, slow, every) == "▲"
     assert stats.time_significance(fast[:3], none[:3], slow[:3], every[:3]) == stats.NOT_TESTABLE
+    # the tests behind the marks: (p shorter, p longer)
+    assert stats.time_pvalues(fast, none, slow, every) == pytest.approx((1 / 252, 1.0))
+    assert stats.time_pvalues(slow, every, slow, every) == (1.0, 1.0)
 
 
 def test_median_time_is_censored_when_half_the_seeds_never_got_there():
@@ -185,6 +188,31 @@ def test_mann_whitney_is_exact_under_ties():
     never = np.full(5, 1001.0)
     assert stats.mann_whitney(-fast, -never).pvalue == pytest.approx(6 / 252)
     assert stats.significance(-fast, -never) == ""
+
+
+def test_mann_whitney_matches_scipys_exhaustive_permutation_test_with_ties():
+    from scipy import stats as sps
+
+    rng = np.random.default_rng(3)
+    for n_x, n_y in ((5, 5), (4, 7), (6, 3)):
+        x = rng.integers(0, 4, n_x) / 4.0  # few distinct values: many ties
+        y = rng.integers(0, 4, n_y) / 4.0
+        if np.ptp(np.concatenate([x, y])) == 0:
+            continue
+        want = sps.mannwhitneyu(x, y, alternative="greater",
+                                method=sps.PermutationMethod(n_resamples=np.inf))
+        got = stats.mann_whitney(x, y)
+        assert got.statistic == pytest.approx(want.statistic)
+        assert got.pvalue == pytest.approx(want.pvalue, rel=1e-9)
+
+
+def test_mann_whitney_is_exact_and_deterministic_at_10_vs_10_seeds():
+    # 184 756 distinct splits: scipy's default permutation method would sample 9 999 of them
+    # (p = 1e-4 at best, and a different p on every call).
+    x, y = np.arange(10) + 10.0, np.arange(10) + 0.5
+    assert stats.mann_whitney(x, y).pvalue == pytest.approx(1 / 184_756, rel=1e-12)
+    a, b = np.r_[x[:7], y[:3]], np.r_[y[3:], x[7:]]
+    assert stats.mann_whitney(a, b).pvalue == stats.mann_whitney(a, b).pvalue
 
 
 def test_the_shared_mark_guards_missing_values():
