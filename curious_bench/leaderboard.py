@@ -72,6 +72,9 @@ class Row:
     # NaN where there is nothing to compare (the baseline itself, no baseline, no finite value).
     final_p: tuple[float, float] = (math.nan, math.nan)
     auc_p: tuple[float, float] = (math.nan, math.nan)
+    # Per (module, threshold): (p that the time is shorter, p that it is longer).
+    time_p: dict[tuple[str, float], tuple[float, float]] = dataclasses.field(
+        default_factory=dict)
     failed_epochs: tuple[int, ...] = ()  # seeds whose training diverged: the epoch of each
 
 
@@ -161,6 +164,8 @@ def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str)
                         median, censored, _ = row.times[name, threshold]
                         row.times[name, threshold] = (median, censored,
                                                       stats.time_mark(c, theirs[name]))
+                        if np.isfinite(c.steps).any() and np.isfinite(theirs[name].steps).any():
+                            row.time_p[name, threshold] = stats.time_pvalues(*c, *theirs[name])
 
 
 def _pvalues(mine: list[float], base: list[float]) -> tuple[float, float]:
@@ -221,7 +226,8 @@ def notes(baseline: str) -> str:
             f"separation gives p >= alpha: 3 vs 3 seeds gives at best p = "
             f"{stats.min_pvalue(3, 3):.2f}), {NO_BASELINE}: `{baseline}` has no trials there; "
             f"`leaderboard.csv` gives the exact one-tailed p of each test, both directions "
-            f"(`final_p_better`, `final_p_worse`, `auc_p_better`, `auc_p_worse`). "
+            f"(`final_p_better`, `final_p_worse`, `auc_p_better`, `auc_p_worse`, and per "
+            f"module and threshold `t50_<module>_p_earlier`, `..._p_later`). "
             f"Budget: a hash of the training budget; rows with different hashes are different "
             f"runs. Wall time is the whole cell's (its seeds run vmapped in one program), "
             f"compilation included. Time to competence: the env steps (per seed) at which a "
@@ -353,13 +359,14 @@ def to_csv(rows: list[Row]) -> str:
                      "auc_p_worse", *[f"final_{m}" for m in modules],
                      *[f"t{round(100 * h)}_{m}{part}" for m in modules
                        for h in stats.COMPETENCE_THRESHOLDS
-                       for part in ("", "_censored", "_mark")],
+                       for part in ("", "_censored", "_mark", "_p_earlier", "_p_later")],
                      "env_steps", "cell_wall_time_s", "device", "failed_seeds",
                      "failed_epochs"])
 
     def line(r: Row) -> list:
         times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
-                 for v in r.times.get((m, h), ("", "", ""))]
+                 for v in (*r.times.get((m, h), ("", "", "")),
+                           *r.time_p.get((m, h), (math.nan, math.nan)))]
         return [r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final, r.final_ci,
                 r.final_iqm, *r.final_iqm_ci, r.final_mark, *r.final_p, r.auc, r.auc_ci,
                 r.auc_mark, *r.auc_p,

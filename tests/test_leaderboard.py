@@ -138,7 +138,15 @@ def test_time_to_competence_known_answer_with_censoring(store, tmp_path):
     assert "push0 to" not in headline  # no agent's median seed reached 0.5 on push0
     paths = lb.write(store.path, tmp_path / "board", with_figures=False)
     header = paths["csv"].read_text().splitlines()[0].split(",")
-    assert {"t50_reach", "t90_reach_censored", "t90_reach_mark"} <= set(header)
+    assert {"t50_reach", "t90_reach_censored", "t90_reach_mark", "t90_reach_p_earlier"} <= set(
+        header)
+    # the p behind the marks: curious's 5 seeds all earlier than every baseline seed
+    assert rows["curious"].time_p["reach", 0.5] == pytest.approx((1 / 252, 1.0))
+    assert rows["curious"].time_p["push0", 0.5] == (1.0, 1.0)  # all censored: tied
+    assert ("reach", 0.5) not in rows["muvfa-random"].time_p  # the baseline is not tested
+    csv_rows = {r["agent"]: r for r in csv.DictReader(io.StringIO(paths["csv"].read_text()))}
+    assert float(csv_rows["curious"]["t90_reach_p_earlier"]) == pytest.approx(1 / 252)
+    assert float(csv_rows["curious"]["t90_reach_p_later"]) == pytest.approx(1.0)
 
 
 def test_headline_shows_only_the_latest_version(store):
