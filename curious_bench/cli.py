@@ -132,7 +132,7 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
 
 def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "results/leaderboard",
                 protocol: str | None = None, baseline: str = "muvfa-random",
-                figures: bool = True) -> None:
+                figures: bool = True, seeds: tuple[int, ...] | None = None) -> None:
     """Write leaderboard.md/.csv/.html, records.csv and figures/ from the results store.
 
     Args:
@@ -141,12 +141,13 @@ def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "results/leaderboard"
         protocol: only this protocol's trials (default: all).
         baseline: the agent that significance marks compare against.
         figures: draw learning curves and per-module curves (embedded in the HTML).
+        seeds: only these seeds' trials (default: all), e.g. to test a replication apart.
     """
     from curious_bench import leaderboard as lb
 
     if not pathlib.Path(store).is_file():
         raise CliError(f"no results store at {store} (run `curious-bench run` first)")
-    paths = lb.write(store, out_dir, protocol, baseline, with_figures=figures)
+    paths = lb.write(store, out_dir, protocol, baseline, with_figures=figures, seeds=seeds)
     for path in paths.values():
         print(path)
 

@@ -172,7 +172,7 @@ def _pvalues(mine: list[float], base: list[float]) -> tuple[float, float]:
     """(p that `mine` is better, p that it is worse), the tests behind the marks."""
     if not (np.isfinite(mine).any() and np.isfinite(base).any()):
         return (math.nan, math.nan)
-    return (stats.mann_whitney(mine, base).pvalue, stats.mann_whitney(base, mine).pvalue)
+    return stats.pvalues(mine, base)
 
 
 def failed_row(key: Key, failed: list[Trial]) -> Row:
@@ -458,15 +458,22 @@ def _figures(groups: dict[Key, list[Trial]], out_dir: pathlib.Path) -> list[tupl
 
 def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_OUT,
           protocol: str | None = None, baseline: str = DEFAULT_BASELINE,
-          with_figures: bool = True) -> dict[str, pathlib.Path]:
-    """Write leaderboard.md/.csv/.html, records.csv and figures/ into `out_dir`."""
+          with_figures: bool = True,
+          seeds: tuple[int, ...] | None = None) -> dict[str, pathlib.Path]:
+    """Write leaderboard.md/.csv/.html, records.csv and figures/ into `out_dir`, from the
+    trials of `protocol` (default: all) and of `seeds` (default: all)."""
     out_dir = pathlib.Path(out_dir)
     check_writable(out_dir)
     with Store(store_path, create=False) as store:
         trials, failed = store.trials(protocol), store.trials(protocol, status="failed")
+    if seeds is not None:
+        wanted = set(seeds)
+        trials, failed = ([t for t in ts if int(t.meta["seed"]) in wanted]
+                          for ts in (trials, failed))
     if not trials and not failed:
         raise UserError(f"no finished trials in {store_path}"
-                         + (f" for protocol {protocol!r}" if protocol else ""))
+                         + (f" for protocol {protocol!r}" if protocol else "")
+                         + (f" with seeds {sorted(seeds)}" if seeds is not None else ""))
     rows = build_rows(trials, baseline, failed)  # refuses repeated seeds before writing
     images = _figures(group(trials), out_dir) if with_figures else []
     paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",

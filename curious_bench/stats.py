@@ -111,11 +111,14 @@ def significance(x, baseline, alpha: float = ALPHA) -> str:
     n_x, n_y = _sample(x, "x").size, _sample(baseline, "baseline").size
     if min_pvalue(n_x, n_y) >= alpha:
         return NOT_TESTABLE
-    if mann_whitney(x, baseline).pvalue < alpha:
-        return "▲"
-    if mann_whitney(baseline, x).pvalue < alpha:
-        return "▼"
-    return ""
+    better, worse = pvalues(x, baseline)
+    return "▲" if better < alpha else "▼" if worse < alpha else ""
+
+
+def pvalues(x, baseline) -> tuple[float, float]:
+    """(p that `x` is larger than `baseline`, p that it is smaller): both one-tailed tests
+    behind a mark."""
+    return mann_whitney(x, baseline).pvalue, mann_whitney(baseline, x).pvalue
 
 
 NO_BASELINE = "no baseline"  # the mark when the baseline agent has no (finite) values there
@@ -235,19 +238,20 @@ def time_significance(steps, censored, base_steps, base_censored, alpha: float =
     """Like `significance`, for censored times to competence where lower is better: '▲' when
     these times are significantly shorter than the baseline's (one-tailed Mann-Whitney on
     `censored_ranks` of the pooled sample), '▼' when longer."""
-    pooled = censored_ranks(np.concatenate([steps, base_steps]),
-                            np.concatenate([censored, base_censored]))
-    mine, base = pooled[:len(steps)], pooled[len(steps):]
-    return significance(-mine, -base, alpha)
+    return significance(*_earliness(steps, censored, base_steps, base_censored), alpha)
 
 
 def time_pvalues(steps, censored, base_steps, base_censored) -> tuple[float, float]:
     """(p that these times are shorter than the baseline's, p that they are longer): the
-    one-tailed tests behind `time_significance`, on the same `censored_ranks`."""
-    pooled = censored_ranks(np.concatenate([steps, base_steps]),
-                            np.concatenate([censored, base_censored]))
-    mine, base = pooled[:len(steps)], pooled[len(steps):]
-    return mann_whitney(-mine, -base).pvalue, mann_whitney(mine, base).pvalue
+    one-tailed tests behind `time_significance`."""
+    return pvalues(*_earliness(steps, censored, base_steps, base_censored))
+
+
+def _earliness(steps, censored, base_steps, base_censored) -> tuple[np.ndarray, np.ndarray]:
+    """Negated `censored_ranks` of the pooled sample, split back: larger is earlier."""
+    pooled = -censored_ranks(np.concatenate([steps, base_steps]),
+                             np.concatenate([censored, base_censored]))
+    return pooled[:len(steps)], pooled[len(steps):]
 
 
 def median_time(steps, censored) -> tuple[float, bool]:

@@ -11,6 +11,7 @@ import pytest
 from curious_bench import leaderboard as lb
 from curious_bench import protocol as proto
 from curious_bench import stats
+from curious_bench.errors import UserError
 from curious_bench.store import Store, to_json
 
 BUDGET = proto.BUDGETS["smoke"]
@@ -98,6 +99,19 @@ def test_enough_seeds_get_a_mark(store):
     csv_rows = {r["agent"]: r for r in csv.DictReader(io.StringIO(lb.to_csv(list(rows.values()))))}
     assert float(csv_rows["curious"]["auc_p_better"]) == pytest.approx(1 / 252)
     assert float(csv_rows["curious"]["final_p_worse"]) == pytest.approx(1.0)
+
+
+def test_write_keeps_only_the_seeds_asked_for(store, tmp_path):
+    for seed in range(6):
+        _trial(store, "curious", seed, 0.8 + 0.01 * seed)
+        _trial(store, "muvfa-random", seed, 0.1 + 0.01 * seed)
+    paths = lb.write(store.path, tmp_path / "board", with_figures=False, seeds=(1, 2, 3))
+    rows = list(csv.DictReader(io.StringIO(paths["csv"].read_text())))
+    assert {r["seeds"] for r in rows} == {"3"}
+    assert {r["seed"] for r in csv.DictReader(io.StringIO(paths["records"].read_text()))} == {
+        "1", "2", "3"}
+    with pytest.raises(UserError, match="with seeds \\[7\\]"):
+        lb.write(store.path, tmp_path / "none", with_figures=False, seeds=(7,))
 
 
 def test_per_module_success_ignores_unevaluated_seeds(store):
