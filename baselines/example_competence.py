@@ -7,15 +7,17 @@ module is fully competent). Unlike learning progress it cannot tell "not yet lea
 "unlearnable", so distractor modules (C = 0 forever) keep the largest share: a useful contrast
 with CURIOUS on tasks with distractors.
 
-Everything new lives here: a frozen selector config with `build()`, its pure `probs`, and one
-`register` call. The queues, self-evaluation, interest replay and records are reused as is.
+Everything new lives here: a frozen selector config with `build()`, and one `register` call.
+Its selector is a score mixture (`selectors.score_mixture`) with weight 1 on the competence gap
+1 - C_i instead of on |LP_i|, so it reuses the queues, self-evaluation, interest replay and
+records as they are, and runs the same compiled training program as `curious` and
+`muvfa-random` (its weights are data). A selector that is not such a mixture writes its own
+four functions (`selectors.ModuleSelector`) and compiles a program of its own.
 """
 
 from __future__ import annotations
 
 import dataclasses
-
-import jax
 
 from . import agents
 from . import selectors as sel
@@ -23,13 +25,7 @@ from . import selectors as sel
 
 def inverse_competence(window: int = sel.WINDOW, eps: float = sel.EPSILON) -> sel.ModuleSelector:
     """A selector drawing modules in proportion to 1 - competence, mixed with eps uniform."""
-
-    def probs(state: sel.CompetenceQueues) -> jax.Array:
-        competence, _ = sel.competence_and_lp(state)
-        return sel.eps_mixture(1.0 - competence, eps)
-
-    return sel.ModuleSelector(lambda n: sel.queues_init(n, window), probs, sel.queues_push,
-                              sel.learning_progress(window, eps).diagnostics)
+    return sel.score_mixture(window, gap_weight=1.0, eps=eps)
 
 
 @dataclasses.dataclass(frozen=True)

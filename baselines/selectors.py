@@ -23,6 +23,7 @@ probabilities, which normalise |LP|, are the same either way.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -94,34 +95,86 @@ def _diagnostics(queues: CompetenceQueues) -> dict:
     return {"competence": competence, "lp": lp}
 
 
-def eps_mixture(scores: jax.Array, eps: float) -> jax.Array:
+def eps_mixture(scores: jax.Array, eps) -> jax.Array:
     """eps/N + (1 - eps) * scores / sum(scores); uniform while every score is 0."""
+    return _mixture(scores, eps / scores.shape[-1], 1.0 - eps)
+
+
+def _mixture(scores: jax.Array, floor, share) -> jax.Array:
+    """floor + share * scores / sum(scores) (floor = eps/N, share = 1 - eps, Python floats or
+    traced scalars); uniform while every score is 0."""
     n = scores.shape[-1]
     total = scores.sum(-1, keepdims=True)
-    mixed = eps / n + (1.0 - eps) * scores / jnp.where(total > 0, total, 1.0)
+    mixed = floor + share * scores / jnp.where(total > 0, total, 1.0)
     return jnp.where(total > 0, mixed, 1.0 / n)
+
+
+# ---- score mixtures: the built-in selectors, weights as data --------------------------------
+
+@struct.dataclass
+class MixtureState:
+    """A score-mixture selector's state: the competence queues, and the numbers that make it
+    uniform, CURIOUS or inverse-competence. They are data, not constants of the program, so
+    agents that differ only in them run one compiled training program (`program_functions`)."""
+    queues: CompetenceQueues
+    lp_weight: jax.Array  # () float32: score_i = lp_weight |LP_i| + gap_weight (1 - C_i)
+    gap_weight: jax.Array  # () float32
+    floor: jax.Array  # () float32: eps / N, every module's share before the scores
+    share: jax.Array  # () float32: 1 - eps, the share split in proportion to the scores
+
+
+def _mixture_init(num_modules: int, *, window: int, lp_weight: float, gap_weight: float,
+                  eps: float) -> MixtureState:
+    # eps / N and 1 - eps in Python (double, then float32), as constants of a program would be.
+    return MixtureState(queues_init(num_modules, window),
+                        *(jnp.asarray(x, jnp.float32) for x in
+                          (lp_weight, gap_weight, eps / num_modules, 1.0 - eps)))
+
+
+def _mixture_probs(state: MixtureState) -> jax.Array:
+    competence, lp = competence_and_lp(state.queues)
+    scores = state.lp_weight * lp + state.gap_weight * (1.0 - competence)
+    return _mixture(scores, state.floor, state.share)
+
+
+def _mixture_update(state: MixtureState, module, success, mask=None) -> MixtureState:
+    return state.replace(queues=queues_push(state.queues, module, success, mask))
+
+
+def _mixture_diagnostics(state: MixtureState) -> dict:
+    return _diagnostics(state.queues)
+
+
+def score_mixture(window: int = WINDOW, *, lp_weight: float = 0.0, gap_weight: float = 0.0,
+                  eps: float = 1.0) -> ModuleSelector:
+    """p(M_i) = eps/N + (1 - eps) s_i / sum_j s_j with s_i = lp_weight |LP_i| + gap_weight
+    (1 - C_i), from the competence queues; uniform while every s_i is 0. Its functions are the
+    same objects whatever the weights (only `init` differs), which is how the runner knows that
+    two such agents share a compiled program."""
+    init = functools.partial(_mixture_init, window=window, lp_weight=lp_weight,
+                             gap_weight=gap_weight, eps=eps)
+    return ModuleSelector(init, _mixture_probs, _mixture_update, _mixture_diagnostics)
+
+
+def program_functions(selector: ModuleSelector) -> tuple:
+    """What of a built selector the compiled training program depends on: its functions other
+    than `init` (whose output enters the program as data). Selectors built by `score_mixture`
+    all give the same; a selector whose functions are closures made per build gives its own."""
+    return selector.probs, selector.update, selector.diagnostics
 
 
 # ---- the selectors -------------------------------------------------------------------------
 
 def uniform(window: int = WINDOW) -> ModuleSelector:
-    """Every module equally often (M-UVFA with random module selection). It still keeps the
-    competence queues so its runs record competence and LP like CURIOUS's."""
-
-    def probs(state: CompetenceQueues):
-        n = state.count.shape[0]
-        return jnp.full((n,), 1.0 / n)
-
-    return ModuleSelector(lambda n: queues_init(n, window), probs, queues_push, _diagnostics)
+    """Every module equally often (M-UVFA with random module selection): the score mixture with
+    eps = 1. It still keeps the competence queues so its runs record competence and LP like
+    CURIOUS's."""
+    return score_mixture(window, eps=1.0)
 
 
 def learning_progress(window: int = WINDOW, eps: float = EPSILON) -> ModuleSelector:
     """CURIOUS: p(M_i) = eps/N + (1 - eps) |LP_i| / sum_j |LP_j| (SPEC section 2)."""
-
-    def probs(state: CompetenceQueues):
-        return eps_mixture(competence_and_lp(state)[1], eps)
-
-    return ModuleSelector(lambda n: queues_init(n, window), probs, queues_push, _diagnostics)
+    return score_mixture(window, lp_weight=1.0, eps=eps)
 
 
 def _check_window_eps(window: int, eps: float | None = None):

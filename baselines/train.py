@@ -226,6 +226,17 @@ class Trainer:
         self.perturbation = perturbation
         self._offset = None if perturbation is None else jnp.asarray(perturbation.obs_offset(env))
 
+    def program_identity(self) -> tuple:
+        """Everything of this trainer that `run` bakes into its program, on top of the env and
+        the state's shapes: the budget (but not `n_epochs`, which `run` does not read), the
+        agent's fields that shape the loop (not its name, description or selector config), the
+        selector's functions and the perturbation. Trainers with equal identity on the same env
+        trace the same program, so a runner may compile it once for all of them: e.g. curious,
+        muvfa-random and inverse-competence, whose selectors differ only in data."""
+        loop = dataclasses.replace(self.agent, name="", description="", selector=None)
+        return (dataclasses.replace(self.config, n_epochs=1), loop,
+                sel.program_functions(self.selector), self.perturbation)
+
     def obs_offset(self, epochs_done: jax.Array) -> jax.Array | None:
         """What the agent's sensors add to observations after `epochs_done` epochs (None: no
         perturbation in this run, and then no op in the program either)."""

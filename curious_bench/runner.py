@@ -13,6 +13,7 @@ in one transaction as it arrives, and then prunes the cell's checkpoints to the 
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import os
@@ -167,21 +168,39 @@ def _append(records: dict, new: dict) -> dict:
     return {k: np.concatenate([records[k], new[k]], axis=1) for k in new}
 
 
+SHARED_PROGRAMS = 8  # compiled training programs a process keeps for later cells (LRU)
+_shared: collections.OrderedDict = collections.OrderedDict()
+
+
+def _abstract(tree) -> tuple:
+    return jax.tree.structure(tree), tuple((x.shape, x.dtype) for x in jax.tree.leaves(tree))
+
+
 class _Programs:
     """One compiled `vmap(trainer.run(., n))` per chunk length n, its seeds spread over up to
-    `max_devices` devices (`seed_sharding`), compile time accounted."""
+    `max_devices` devices (`seed_sharding`), compile time accounted. Compiled programs are
+    shared between the cells of a process: a cell whose task, trainer identity
+    (`Trainer.program_identity`), state shapes, seed count and devices equal an earlier cell's
+    runs that cell's program without compiling (curious, muvfa-random and inverse-competence
+    on one task are one program)."""
 
-    def __init__(self, trainer: train.Trainer, n_seeds: int, max_devices: int | None):
-        self.trainer, self.compiled, self.compile_time = trainer, {}, 0.0
+    def __init__(self, task_id: str, trainer: train.Trainer, n_seeds: int,
+                 max_devices: int | None):
+        self.trainer, self.compile_time = trainer, 0.0
+        self.key = (task_id, trainer.program_identity(), n_seeds, max_devices)
         self.n_seeds, self.max_devices = n_seeds, max_devices
 
     def __call__(self, state, n: int):
-        if n not in self.compiled:
+        key = (self.key, _abstract(state), n)
+        if key not in _shared:
             start = time.perf_counter()
-            self.compiled[n] = SeedProgram(lambda s: self.trainer.run(s, n), self.n_seeds,
-                                           self.max_devices).compile(state)
+            _shared[key] = SeedProgram(lambda s: self.trainer.run(s, n), self.n_seeds,
+                                       self.max_devices).compile(state)
             self.compile_time += time.perf_counter() - start
-        return self.compiled[n](state)
+            while len(_shared) > SHARED_PROGRAMS:
+                _shared.popitem(last=False)
+        _shared.move_to_end(key)
+        return _shared[key](state)
 
 
 def _progress(console: Console | None) -> Progress:
@@ -205,7 +224,7 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     start = time.perf_counter()
     init = jax.jit(jax.vmap(trainer.init)).lower(seed_keys(cell.seeds)).compile()
-    programs = _Programs(trainer, len(cell.seeds), max_devices)
+    programs = _Programs(cell.task_id, trainer, len(cell.seeds), max_devices)
     programs.compile_time = time.perf_counter() - start
     state, records, wall, done = _resume(directory, init(seed_keys(cell.seeds)))
     resumed_from, prior_wall = done, float(wall[-1]) if wall.size else 0.0

@@ -60,14 +60,15 @@ def test_queues_match_reference_through_wraps_windows_and_masks():
             assert float(diag["competence"][m]) == pytest.approx(c, abs=1e-6)
             assert float(diag["lp"][m]) == pytest.approx(lp, abs=1e-6)
     assert sizes_seen >= set(range(2 * window + 1))  # every window size 0..l was exercised
-    assert int(state.count.sum()) > 3 * 2 * window  # and the queues wrapped
+    assert int(state.queues.count.sum()) > 3 * 2 * window  # and the queues wrapped
 
 
 def test_queue_wraps_at_two_windows_keeping_the_newest():
     selector = sel.learning_progress(window=3)
     state = selector.update(selector.init(1), jnp.zeros(8, jnp.int32), jnp.arange(8.0))
-    assert int(state.count[0]) == 8 and state.results.shape == (1, 6)
-    assert sorted(np.asarray(state.results[0]).tolist()) == [2, 3, 4, 5, 6, 7]  # 0, 1 dropped
+    assert int(state.queues.count[0]) == 8 and state.queues.results.shape == (1, 6)
+    kept = sorted(np.asarray(state.queues.results[0]).tolist())
+    assert kept == [2, 3, 4, 5, 6, 7]  # 0, 1 dropped
     diag = selector.diagnostics(state)  # newest 3: 5 6 7, the 3 before: 2 3 4
     assert float(diag["competence"][0]) == pytest.approx(6.0)
     assert float(diag["lp"][0]) == pytest.approx(3.0)
@@ -115,7 +116,7 @@ def test_masked_out_results_are_ignored():
     same = selector.update(state, module, success, jnp.zeros(4, bool))
     assert all(jax.tree.leaves(jax.tree.map(np.array_equal, state, same)))
     one = selector.update(state, module, success, jnp.array([False, True, False, False]))
-    np.testing.assert_array_equal(one.count - state.count, [0, 1, 0])
+    np.testing.assert_array_equal(one.queues.count - state.queues.count, [0, 1, 0])
 
 
 def test_uniform_tracks_competence_but_selects_uniformly():
@@ -135,6 +136,41 @@ def test_inverse_competence_example_selector():
     state = selector.update(state, jnp.array([1, 1]), jnp.array([0.0, 0.0]))  # C = 1, 0, 1
     np.testing.assert_allclose(selector.probs(state), [0.4 / 3, 0.4 / 3 + 0.6, 0.4 / 3],
                                rtol=1e-6)
+
+
+def _old_mixture(scores, eps):
+    """The eps mixture as it was written with eps a constant of the program (before the
+    weights became data): the reference the shared program must match bit for bit."""
+    n = scores.shape[-1]
+    total = scores.sum(-1, keepdims=True)
+    mixed = eps / n + (1.0 - eps) * scores / jnp.where(total > 0, total, 1.0)
+    return jnp.where(total > 0, mixed, 1.0 / n)
+
+
+@pytest.mark.parametrize("n", [1, 3, 4, 5, 16])
+def test_weights_as_data_give_the_constant_formulas_bits(n):
+    """The three built-in selectors are one score mixture whose weights are data; compiled, each
+    gives bitwise the probabilities of its own formula with eps a constant, so the agents kept
+    their results when they came to share a program."""
+    rng = np.random.default_rng(n)
+    references = {  # selector -> its formula over (competence, |LP|), as a compiled constant
+        sel.learning_progress(window=4, eps=0.4): lambda c, lp: _old_mixture(lp, 0.4),
+        example_competence.inverse_competence(window=4, eps=0.4):
+            lambda c, lp: _old_mixture(1.0 - c, 0.4),
+        sel.uniform(window=4): lambda c, lp: jnp.full((n,), 1.0 / n),
+    }
+    for selector, formula in references.items():
+        state = selector.init(n)
+        update = jax.jit(selector.update)
+        probs = jax.jit(selector.probs)
+        reference = jax.jit(lambda q, f=formula: f(*sel.competence_and_lp(q)))
+        for _ in range(12):  # through zero LP, partial windows and full ones
+            module = jnp.asarray(rng.integers(0, n, 7))
+            success = jnp.asarray(rng.random(7) < rng.random(), jnp.float32)
+            state = update(state, module, success, jnp.asarray(rng.random(7) < 0.8))
+            got, want = np.asarray(probs(state)), np.asarray(reference(state.queues))
+            np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+    assert len({sel.program_functions(s) for s in references}) == 1  # one program for all
 
 
 def test_selector_configs_reject_bad_values():
@@ -252,9 +288,10 @@ def test_registered_agent_runs_end_to_end(env, name):
     episodes = E2E.n_epochs * E2E.cycles_per_epoch * E2E.n_envs
     assert np.all(np.asarray(state.buffer.size) == min(episodes, E2E.buffer_episodes))
     self_evals = np.asarray(records["self_eval_share"]).sum(1) * E2E.cycles_per_epoch * E2E.n_envs
-    np.testing.assert_allclose(np.asarray(state.selector.count).sum(-1), self_evals, atol=1e-4)
+    counts = np.asarray(state.selector.queues.count)
+    np.testing.assert_allclose(counts.sum(-1), self_evals, atol=1e-4)
     if agent.self_eval_p == 0:
-        assert np.all(np.asarray(state.selector.count) == 0)
+        assert np.all(counts == 0)
 
 
 # ---- developmental behaviour on Reach / Push / Distract -------------------------------------
