@@ -81,6 +81,7 @@ def main(argv=None):
         if event == "/jax/compilation_cache/cache_hits" else None)
 
     proto = protocol.get_protocol(args.protocol)
+    code_commit = _commit(pathlib.Path(protocol.__file__).parent)  # before the code can change
     seeds = None if args.seeds is None else tuple(range(args.seeds))
     cells = proto.cells(seeds=seeds)
     rows, work_dir = [], tempfile.mkdtemp(prefix="compile_time_work_")
@@ -101,7 +102,7 @@ def main(argv=None):
             args.records.mkdir(parents=True, exist_ok=True)
             np.savez(args.records / f"{cell.task_id}_{cell.agent_name}.npz", **result.records)
 
-    run = dict(label=args.label, code_commit=_commit(pathlib.Path(protocol.__file__).parent),
+    run = dict(label=args.label, code_commit=code_commit,
                protocol=args.protocol, protocol_version=proto.version, epochs=args.epochs,
                cells=rows,
                total_runner_compile_s=round(sum(r["runner_compile_s"] for r in rows), 1),
