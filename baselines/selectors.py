@@ -101,11 +101,15 @@ def eps_mixture(scores: jax.Array, eps) -> jax.Array:
 
 
 def _mixture(scores: jax.Array, floor, share) -> jax.Array:
-    """floor + share * scores / sum(scores) (floor = eps/N, share = 1 - eps, Python floats or
-    traced scalars); uniform while every score is 0."""
+    """floor + scores * (share * (1 / sum(scores))) (floor = eps/N, share = 1 - eps, Python
+    floats or traced scalars); uniform while every score is 0. Written in the order XLA:CPU
+    evaluated `eps/N + (1 - eps) * scores / sum` when eps was a constant of the training program
+    (it divides by a broadcast sum as a multiply by its reciprocal and folds the constant into
+    that), so the shared program keeps the floats of the committed results."""
     n = scores.shape[-1]
     total = scores.sum(-1, keepdims=True)
-    mixed = floor + share * scores / jnp.where(total > 0, total, 1.0)
+    inverse = 1.0 / jnp.where(total > 0, total, 1.0)
+    mixed = floor + scores * (share * inverse)
     return jnp.where(total > 0, mixed, 1.0 / n)
 
 

@@ -19,6 +19,7 @@ per epoch (leading axis n_epochs), among them the selector's `competence`, `lp` 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import jax
@@ -117,14 +118,21 @@ def rollout(env, learner, ops: learners.LearnerOps, key: jax.Array,
     return episode, last.metrics["success"]
 
 
+@functools.lru_cache(maxsize=16)
+def _episode(env, ops: learners.LearnerOps):
+    """`rollout` on `env` under `ops` as one jitted function: JAX keeps its trace, so a program
+    that rolls out in several places (exploration, evaluation) traces the physics once."""
+    return jax.jit(lambda learner, key, module, noisy, obs_offset:
+                   rollout(env, learner, ops, key, module, noisy, obs_offset))
+
+
 def rollouts(env, learner, ops, key, modules, noisy, obs_offset=None):
-    """`noisy`: a Python bool for all rollouts, or a (B,) bool array, one flag per rollout."""
+    """`noisy`: a Python bool for all rollouts, or a (B,) bool array, one flag per rollout
+    (passed on as data either way, so every call shares `_episode`'s trace)."""
     keys = jax.random.split(key, modules.shape[0])
-    if isinstance(noisy, bool):
-        return jax.vmap(lambda k, m: rollout(env, learner, ops, k, m, noisy, obs_offset))(
-            keys, modules)
-    return jax.vmap(lambda k, m, z: rollout(env, learner, ops, k, m, z, obs_offset))(
-        keys, modules, noisy)
+    noisy = jnp.broadcast_to(jnp.asarray(noisy, bool), modules.shape)
+    return jax.vmap(_episode(env, ops), in_axes=(None, 0, 0, 0, None))(
+        learner, keys, modules, noisy, obs_offset)
 
 
 def plan_rollouts(selector: sel.ModuleSelector, selector_state, key: jax.Array, n: int,
@@ -246,14 +254,18 @@ class Trainer:
         return jnp.where(active, self._offset, jnp.zeros_like(self._offset))
 
     def init(self, key: jax.Array) -> TrainState:
+        return self.init_with(key, self.selector.init(self.env.num_modules))
+
+    def init_with(self, key: jax.Array, selector_state) -> TrainState:
+        """`init` with the selector's initial state given, as data: trainers of equal
+        `program_identity` then share one compiled init too (the runner's)."""
         env, config, agent = self.env, self.config, self.agent
         learner_key, key = jax.random.split(key)
         learner = self.learner.init(learner_key, env.observation_size, env.num_modules,
                                     env.action_size, goal_layouts.get(agent.goal_layout))
         buffer = replay.init(config.buffer_episodes, env.config.episode_length,
                              env.observation_size, env.num_modules, env.action_size)
-        return TrainState(learner, buffer, self.selector.init(env.num_modules), key,
-                          jnp.zeros((), jnp.int32))
+        return TrainState(learner, buffer, selector_state, key, jnp.zeros((), jnp.int32))
 
     def cycle(self, state: TrainState, _):
         env, config, agent, selector = self.env, self.config, self.agent, self.selector

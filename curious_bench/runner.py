@@ -190,17 +190,29 @@ class _Programs:
         self.key = (task_id, trainer.program_identity(), n_seeds, max_devices)
         self.n_seeds, self.max_devices = n_seeds, max_devices
 
-    def __call__(self, state, n: int):
-        key = (self.key, _abstract(state), n)
+    def _get(self, key, compile_program: Callable):
         if key not in _shared:
             start = time.perf_counter()
-            _shared[key] = SeedProgram(lambda s: self.trainer.run(s, n), self.n_seeds,
-                                       self.max_devices).compile(state)
+            _shared[key] = compile_program()
             self.compile_time += time.perf_counter() - start
             while len(_shared) > SHARED_PROGRAMS:
                 _shared.popitem(last=False)
         _shared.move_to_end(key)
-        return _shared[key](state)
+        return _shared[key]
+
+    def init(self, keys: jax.Array):
+        """The seeds' fresh states; the selector's initial state enters as data."""
+        selector_state = self.trainer.selector.init(self.trainer.env.num_modules)
+        program = self._get(
+            (self.key, "init", _abstract(selector_state)),
+            lambda: jax.jit(jax.vmap(self.trainer.init_with, in_axes=(0, None))).lower(
+                keys, selector_state).compile())
+        return program(keys, selector_state)
+
+    def __call__(self, state, n: int):
+        program = self._get((self.key, _abstract(state), n), lambda: SeedProgram(
+            lambda s: self.trainer.run(s, n), self.n_seeds, self.max_devices).compile(state))
+        return program(state)
 
 
 def _progress(console: Console | None) -> Progress:
@@ -223,10 +235,8 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     trainer = train.make_train(env, cell.train, agents.get(cell.agent_name), cell.perturbation)
     cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     start = time.perf_counter()
-    init = jax.jit(jax.vmap(trainer.init)).lower(seed_keys(cell.seeds)).compile()
     programs = _Programs(cell.task_id, trainer, len(cell.seeds), max_devices)
-    programs.compile_time = time.perf_counter() - start
-    state, records, wall, done = _resume(directory, init(seed_keys(cell.seeds)))
+    state, records, wall, done = _resume(directory, programs.init(seed_keys(cell.seeds)))
     resumed_from, prior_wall = done, float(wall[-1]) if wall.size else 0.0
     total = cell.train.n_epochs
     with _progress(Console(stderr=True)) if show_progress else _NoProgress() as bar:
