@@ -66,6 +66,7 @@ def test_runner_cells_of_the_selecting_agents_compile_one_program(tmp_path):
     runner._shared.clear()
     for agent in ("curious", "inverse-competence"):
         runner.run_cell(_cell(agent), str(tmp_path / agent), show_progress=False)
-    assert len(runner._shared) == 1
+    assert len(runner._shared) == 2  # one init and one training program, for both agents
+    assert len({key[0] for key in runner._shared}) == 1
     runner.run_cell(_cell("her-flat"), str(tmp_path / "flat"), show_progress=False)
-    assert len(runner._shared) == 2
+    assert len({key[0] for key in runner._shared}) == 2
