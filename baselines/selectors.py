@@ -9,8 +9,10 @@ random modules and flat HER differ in a component rather than in a copied traini
       competence queues from self-evaluation rollouts only). mask=None means all count.
   diagnostics(state) -> {"competence": (N,), "lp": (N,)}   # the appendix's Fig. 2 curves
 
-Both built-in selectors keep the same per-module competence queues (SPEC section 2), so every
-agent records competence and LP: `LearningProgress` selects by them, `Uniform` only tracks them.
+Both built-in selectors (and the example `InverseCompetence`) are one `score_mixture` whose
+weights are data in its state, so their agents share one compiled training program; they keep
+the same per-module competence queues (SPEC section 2), so every agent records competence and
+LP: `LearningProgress` selects by them, `Uniform` only tracks them.
 The queues are fixed-size circular arrays of 2l results plus a count per module, with
 w = min(size // 2, l):
   competence C = mean of the newest w results,  LP = |mean(newest w) - mean(the w before)|,

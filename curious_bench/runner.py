@@ -168,7 +168,7 @@ def _append(records: dict, new: dict) -> dict:
     return {k: np.concatenate([records[k], new[k]], axis=1) for k in new}
 
 
-SHARED_PROGRAMS = 8  # compiled training programs a process keeps for later cells (LRU)
+SHARED_PROGRAMS = 8  # compiled programs (inits and training) a process keeps for later cells
 _shared: collections.OrderedDict = collections.OrderedDict()
 
 
