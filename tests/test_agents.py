@@ -149,10 +149,12 @@ def _old_mixture(scores, eps):
 
 @pytest.mark.parametrize("n", [1, 3, 4, 5, 16])
 def test_weights_as_data_give_the_constant_formulas_bits(n):
-    """The three built-in selectors are one score mixture whose weights are data; compiled, each
-    gives bitwise the probabilities of its own formula with eps a constant, so the agents kept
-    their results when they came to share a program."""
+    """The three built-in selectors are one score mixture whose weights are data; compiled as
+    the training program runs them, vmapped over seeds, each gives bitwise the probabilities of
+    its own formula with eps a constant. (Unbatched, XLA evaluated both alike even for a
+    version whose vmapped floats differed by 1 ulp; the vmapped check catches that version.)"""
     rng = np.random.default_rng(n)
+    seeds = 5
     references = {  # selector -> its formula over (competence, |LP|), as a compiled constant
         sel.learning_progress(window=4, eps=0.4): lambda c, lp: _old_mixture(lp, 0.4),
         example_competence.inverse_competence(window=4, eps=0.4):
@@ -160,14 +162,14 @@ def test_weights_as_data_give_the_constant_formulas_bits(n):
         sel.uniform(window=4): lambda c, lp: jnp.full((n,), 1.0 / n),
     }
     for selector, formula in references.items():
-        state = selector.init(n)
-        update = jax.jit(selector.update)
-        probs = jax.jit(selector.probs)
-        reference = jax.jit(lambda q, f=formula: f(*sel.competence_and_lp(q)))
+        state = jax.vmap(lambda _: selector.init(n))(jnp.arange(seeds))
+        update = jax.jit(jax.vmap(selector.update))
+        probs = jax.jit(jax.vmap(selector.probs))
+        reference = jax.jit(jax.vmap(lambda q, f=formula: f(*sel.competence_and_lp(q))))
         for _ in range(12):  # through zero LP, partial windows and full ones
-            module = jnp.asarray(rng.integers(0, n, 7))
-            success = jnp.asarray(rng.random(7) < rng.random(), jnp.float32)
-            state = update(state, module, success, jnp.asarray(rng.random(7) < 0.8))
+            module = jnp.asarray(rng.integers(0, n, (seeds, 7)))
+            success = jnp.asarray(rng.random((seeds, 7)) < rng.random((seeds, 1)), jnp.float32)
+            state = update(state, module, success, jnp.asarray(rng.random((seeds, 7)) < 0.8))
             got, want = np.asarray(probs(state)), np.asarray(reference(state.queues))
             np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
     assert len({sel.program_functions(s) for s in references}) == 1  # one program for all
