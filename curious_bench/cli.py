@@ -1,14 +1,25 @@
-"""The `curious-bench` command line (tyro subcommands): run, leaderboard, scaling, list, render.
+"""The `curious-bench` command line (tyro subcommands): run, leaderboard, scaling, compare, list,
+render.
 
 Every bad input (a `curious_bench.errors.UserError`) exits with status 2 and one line on stderr:
-`curious-bench: error: <reason>`. Anything else is a bug and keeps its traceback.
+`curious-bench: error: <reason>`. Ctrl-C (SIGINT) and SIGTERM stop a command with one line
+(for `run`: what finished, what resumes, the command to rerun) and exit 130 / 143; what the
+store had committed stays, and checkpoints resume. Anything else is a bug and keeps its
+traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
 import pathlib
+import re
+import shlex
+import signal
 import sys
+import threading
 from typing import Literal
+
+import tyro
 
 from curious_bench.errors import UserError
 from curious_bench.runtime import enable_compile_cache
@@ -19,6 +30,35 @@ DEFAULT_WORK_DIR = "results"
 
 class CliError(UserError):
     """A bad input: reported as one line, exit status 2."""
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM, raised in the main thread. A BaseException, as KeyboardInterrupt is,
+    so that no `except Exception` on the way up swallows it; `detail` is what the command had
+    done (set by the command that knows it)."""
+
+    def __init__(self, signum: int, detail: str = ""):
+        super().__init__(signum, detail)
+        self.signum, self.detail = signum, detail
+
+
+def _raise_interrupted(signum, frame):
+    raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def _signals_raise_interrupted():
+    """SIGINT and SIGTERM raise `Interrupted` while the command runs (main thread only: Python
+    delivers signals there), so both unwind through the store's and the runner's cleanup."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _check_dir_writable(path: pathlib.Path, what: str) -> None:
@@ -105,6 +145,7 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
             float rounding: the same trials, not the same bits, see README "Throughput").
     """
     from curious_bench import executors, runner, seed_sharding
+    from curious_bench import protocol as proto
     from curious_bench.store import Store
 
     budget = dict(n_epochs=n_epochs, cycles_per_epoch=cycles_per_epoch, n_updates=n_updates,
@@ -117,16 +158,22 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
     seed_sharding.request_host_devices(host_devices)
     cells = select_cells(protocol, task, agent, seeds, n_seeds, budget)
     if chunk_epochs is None:
-        from curious_bench import protocol as proto
-
         chunk_epochs = proto.get_protocol(protocol).chunk_epochs
     pool = executors.get_executor(executor, address, max_retries=max_retries,
                                   num_cpus=num_cpus, num_gpus=num_gpus)
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
     _check_dir_writable(pathlib.Path(store).parent, "the store's directory")
     enable_compile_cache()
-    with Store(store) as db:
-        runner.run_cells(cells, db, work_dir, pool, chunk_epochs=chunk_epochs)
+    with Store(store) as db, contextlib.closing(pool):
+        try:
+            runner.run_cells(cells, db, work_dir, pool, chunk_epochs=chunk_epochs)
+        except Interrupted as e:
+            ids = [proto.trial_id(c, s) for c in cells for s in c.seeds]
+            ended = len(db.ended(ids))
+            e.detail = (f"{ended} of {len(ids)} trials ended in {store} and stay there; the "
+                        f"other {len(ids) - ended} resume from their last checkpoint under "
+                        f"{work_dir}/checkpoints when you rerun")
+            raise
         print(f"{db.count('trials')} trials, {db.count('epochs')} epoch records in {store}")
 
 
@@ -188,6 +235,30 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
         print(path)
 
 
+def compare(store_a: tyro.conf.Positional[str], store_b: tyro.conf.Positional[str],
+            protocol: str | None = None, margin: float = 0.1, bitwise: bool = False) -> int:
+    """Compare the trials two results stores share, cell by cell: bitwise, or else whether the
+    two sets of seeds agree on final success and AUC (see docs, Reproducibility).
+
+    Exits 1 when a cell is neither bitwise nor consistent (with --bitwise: when a cell is not
+    bitwise).
+
+    Args:
+        store_a: the first results store (e.g. the committed one).
+        store_b: the second results store (e.g. your rerun).
+        protocol: only this protocol's trials (default: all).
+        margin: the equivalence band of the statistical check: the 90 % CI of the mean paired
+            difference B - A of final success and of AUC must lie inside (-margin, +margin).
+        bitwise: require every shared cell to be bitwise (the check for a refactor, on the
+            same CPU kind and library versions).
+    """
+    from curious_bench import compare as cmp
+
+    lines, status = cmp.report(store_a, store_b, protocol, margin, bitwise)
+    print("\n".join(lines))
+    return status
+
+
 def list_() -> None:
     """Print the registered tasks, agents and protocols."""
     from curious_bench import protocol as proto
@@ -230,22 +301,58 @@ def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str 
           f"{'succeeded' if episode.success[-1] > 0 else 'did not succeed'})")
 
 
-COMMANDS = {"run": run, "leaderboard": leaderboard, "scaling": scaling, "list": list_,
-            "render": render}
+COMMANDS = {"run": run, "leaderboard": leaderboard, "scaling": scaling, "compare": compare,
+            "list": list_, "render": render}
+
+
+_ARG_LINE = re.compile(r"^(\s*)\S")
+
+
+def unwrap_args(doc: str) -> str:
+    """`doc` with each Google-style `Args:` entry on one line. tyro keeps a docstring's line
+    break wherever the next line starts with a non-letter ("(", a digit, a quote), so a
+    hard-wrapped entry would show its line breaks mid-sentence in --help; one line per entry
+    lets the help formatter wrap whole sentences to the terminal."""
+    out, in_args, entry_indent = [], False, None
+    for line in doc.splitlines():
+        indent = len(_ARG_LINE.match(line).group(1)) if line.strip() else None
+        if line.strip() == "Args:":
+            in_args, entry_indent = True, None
+        elif in_args and indent is not None:
+            if entry_indent is None:
+                entry_indent = indent
+            if indent > entry_indent:  # a continuation: join it to its entry
+                out[-1] = f"{out[-1]} {line.strip()}"
+                continue
+            if indent < entry_indent:
+                in_args = False
+        out.append(line)
+    return "\n".join(out)
+
+
+def _commands() -> dict:
+    for fn in COMMANDS.values():
+        fn.__doc__ = unwrap_args(fn.__doc__ or "")
+    return COMMANDS
 
 
 def main(argv: list[str] | None = None) -> int:
-    import tyro
-
     try:
-        tyro.extras.subcommand_cli_from_dict(
-            COMMANDS, prog="curious-bench", args=argv,
-            description="curious_bench: every agent on every task under one protocol.")
+        with _signals_raise_interrupted():
+            status = tyro.extras.subcommand_cli_from_dict(
+                _commands(), prog="curious-bench", args=argv,
+                description="curious_bench: every agent on every task under one protocol.")
     except UserError as e:  # bad input only: a bug (any other exception) shows its traceback
         reason = (str(e).splitlines() or [type(e).__name__])[0]
         print(f"curious-bench: error: {reason}", file=sys.stderr)
         return 2
-    return 0
+    except Interrupted as e:
+        name = signal.Signals(e.signum).name
+        args = sys.argv[1:] if argv is None else argv
+        print(f"curious-bench: interrupted by {name}" + (f": {e.detail}" if e.detail else "")
+              + f"; rerun: curious-bench {shlex.join(args)}", file=sys.stderr)
+        return 128 + e.signum
+    return status if isinstance(status, int) else 0  # a command may return its exit status
 
 
 def entry() -> None:

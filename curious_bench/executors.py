@@ -4,6 +4,7 @@ the store as it arrives, so an executor never touches the store.
 
     class Executor(Protocol):
         def map(self, fn, items) -> Iterator[result]
+        def close(self) -> None   # stop whatever still runs (an interrupted run), let go
 
 `LocalExecutor` (in-process, sequential) is the default. `RayExecutor`
 (`curious_bench.ray_executor`) runs cells on a Ray cluster; `ray` is imported only when asked for.
@@ -23,6 +24,10 @@ class Executor(Protocol):
         """`fn(item)` for every item; yields results as they complete."""
         ...
 
+    def close(self) -> None:
+        """Stop the items still running and release the executor's resources."""
+        ...
+
 
 class LocalExecutor:
     """Runs items one after another in this process (the cells' own rich bars show epochs)."""
@@ -30,6 +35,9 @@ class LocalExecutor:
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         for item in items:
             yield fn(item)
+
+    def close(self) -> None:
+        pass  # nothing runs outside this process
 
 
 def _local(address: str | None, **ray_options) -> Executor:

@@ -113,7 +113,9 @@ def _finished_values(ray, refs: list) -> tuple[list, list]:
 def as_completed(ray, refs: list) -> Iterator[Any]:
     """Yield each task's result as it finishes. When one fails for good, the results that had
     already finished are yielded first, then its error is raised; the tasks still pending are
-    cancelled then (and when the caller stops iterating)."""
+    cancelled then, and when the caller stops iterating (an interrupted run closes this
+    generator). Cancelling forces: a worker inside a jitted chunk would not see Ray's
+    KeyboardInterrupt until the chunk ends; killed, its cell resumes from its last checkpoint."""
     pending = list(refs)
     try:
         while pending:
@@ -127,7 +129,7 @@ def as_completed(ray, refs: list) -> Iterator[Any]:
             yield value
     finally:
         for ref in pending:
-            ray.cancel(ref)
+            ray.cancel(ref, force=True)
 
 
 def init_kwargs(address: str) -> dict[str, Any]:

@@ -14,6 +14,7 @@ in one transaction as it arrives, and then prunes the cell's checkpoints to the 
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import functools
 import os
@@ -369,18 +370,25 @@ def run_cells(cells: Iterable[CellSpec], store: Store, work_dir: str | os.PathLi
     work_dir = os.path.abspath(work_dir)
     fn = functools.partial(run_cell, work_dir=work_dir, chunk_epochs=chunk_epochs)
     results = []
-    for result in (executor or LocalExecutor()).map(fn, todo):
-        kept = store.write_results(*result_rows(result))
-        if kept:  # e.g. another driver finished them meanwhile: theirs stay
-            console.print(f"{len(kept)} trials were already finished in the store; kept those")
-        finalize_checkpoints(pathlib.Path(work_dir) / "checkpoints" / result.cell_id)
-        diverged = [f"seed {s} at epoch {e}" for s, e in
-                    zip(result.cell.seeds, result.failed_epoch) if e is not None]
-        console.print(f"finished {result.cell.task_id} {result.cell.agent_name} "
-                      f"({len(result.trial_ids)} seeds, {result.wall_time:.1f} s, "
-                      f"compile {result.compile_time:.1f} s)"
-                      + (f"; diverged (stored as failed): {', '.join(diverged)}"
-                         if diverged else ""))
-        results.append(result)
+    # Closed on the way out too (an interrupt, an error): a Ray map cancels what still runs.
+    with contextlib.closing((executor or LocalExecutor()).map(fn, todo)) as arriving:
+        for result in arriving:
+            results.append(_store_result(result, store, work_dir, console))
     return results
 
+
+def _store_result(result: CellResult, store: Store, work_dir: str,
+                  console: Console) -> CellResult:
+    """Write one arrived cell to the store, tidy its checkpoints, say what it was."""
+    kept = store.write_results(*result_rows(result))
+    if kept:  # e.g. another driver finished them meanwhile: theirs stay
+        console.print(f"{len(kept)} trials were already finished in the store; kept those")
+    finalize_checkpoints(pathlib.Path(work_dir) / "checkpoints" / result.cell_id)
+    diverged = [f"seed {s} at epoch {e}" for s, e in
+                zip(result.cell.seeds, result.failed_epoch) if e is not None]
+    console.print(f"finished {result.cell.task_id} {result.cell.agent_name} "
+                  f"({len(result.trial_ids)} seeds, {result.wall_time:.1f} s, "
+                  f"compile {result.compile_time:.1f} s)"
+                  + (f"; diverged (stored as failed): {', '.join(diverged)}"
+                     if diverged else ""))
+    return result

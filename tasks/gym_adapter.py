@@ -16,7 +16,8 @@ Episodes never terminate; they truncate at the task's time limit (state.info["tr
 reward; `info` may be one dict or an array/sequence of dicts (what SB3's HER buffer passes).
 
 Stable-Baselines3's `HerReplayBuffer` passes a list of *empty* dicts unless
-`copy_info_dict=True`. An adapter with a fixed `module` needs nothing from them: the module is
+`copy_info_dict=True`. An adapter with a fixed `module` (every adapter of a one-module task
+is one) needs nothing from them: the module is
 its own, and when that module is a Stack the goals are 6-D, `achieved_goal` = [cube, grip site]
 and `desired_goal` = [goal, goal], so the gripper clearance comes from the achieved goal (HER's
 relabelled goals keep a 6-D shape; only their first 3 dims are the goal). An adapter that draws
@@ -54,7 +55,8 @@ class GymGoalEnv(gym.Env):
     """One task env behind the Gymnasium API, with goal-env observations and `compute_reward`.
 
     `module` fixes the module of every episode (unless `reset(options={"module": i})` names one);
-    if None, each reset draws it uniformly from the env's `np_random`.
+    if None, each reset draws it uniformly from the env's `np_random`, except on a one-module
+    task, whose one module is then fixed (as if `module=0`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -69,6 +71,9 @@ class GymGoalEnv(gym.Env):
         self.config = config
         self.num_modules = self.env.num_modules
         self.module_names = config.module_names
+        # A one-module task has nothing to draw: its module is fixed, so SB3's empty infos work.
+        if module is None and self.num_modules == 1:
+            module = 0
         self.module = None if module is None else self._check_module(module)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "

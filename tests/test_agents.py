@@ -298,31 +298,43 @@ def test_registered_agent_runs_end_to_end(env, name):
 
 # ---- developmental behaviour on Reach / Push / Distract -------------------------------------
 
+# Enough seeds that the properties below are stated over seeds, with margins that another
+# CPU's float rounding cannot cross: a fixed seed's trajectory shifts by an epoch or so between
+# CPU kinds (AVX-512 or not; `XLA_FLAGS=--xla_cpu_max_isa=AVX` shows it on any x86-64 machine),
+# so no assertion names an exact epoch of one seed.
+DEVELOPMENTAL_SEEDS = 8
+
+
 def _developmental(perturbation=None):
     env = standin.PointPushStandin(standin.StandinConfig(episode_length=25))
     config = tr.TrainConfig(n_envs=16, n_epochs=20, cycles_per_epoch=5, n_updates=20,
                             batch_size=64, buffer_episodes=400, n_eval=8)
     agent = dataclasses.replace(agents.get("curious"), selector=sel.LearningProgress(window=10))
     _, records = jax.jit(jax.vmap(tr.make_train(env, config, agent, perturbation)))(
-        jax.random.split(jax.random.key(0), 2))
+        jax.random.split(jax.random.key(0), DEVELOPMENTAL_SEEDS))
     return jax.device_get(records)
 
 
 @functools.cache
 def developmental_run():
-    """A short CURIOUS run on the stand-in (2 fixed seeds, 20 epochs, l = 10), shared by the
+    """A short CURIOUS run on the stand-in (8 seeds, 20 epochs, l = 10), shared by the
     developmental and the perturbation tests."""
     return _developmental()
 
 
+def _window_means(x, starts, width=4):
+    """Per seed, the mean of x[seed, start:start + width] (x: seeds x epochs)."""
+    return np.array([x[s, t:t + width].mean() for s, t in enumerate(starts)])
+
+
 def test_curious_ignores_the_distractor_and_reach_lp_rises():
-    """A short CURIOUS run (2 fixed seeds; the window scaled to the budget, l = 10): the
-    distractor's LP is 0 throughout and its probability eps/N whenever any LP is positive;
-    while Reach is being learned, in each of the 4 epochs from the one where its competence
-    first exceeds 0.1, Reach's LP and its selection probability are strictly larger than every
-    other module's (the selector follows the LP of the module being learned); by the end it is
-    learned and its competence has caught up. The budget leaves the lagging competence
-    (l = 10 self-evaluations) a few epochs after learning."""
+    """A short CURIOUS run (8 seeds; the window scaled to the budget, l = 10). Exactly, on any
+    CPU: the distractor's LP is 0 throughout and its probability eps/N whenever any LP is
+    positive. Over seeds, with margins: in the 4 epochs from the one where Reach's competence
+    first exceeds 0.3, Reach's LP is at least twice Push's on average, larger in at least 6 of
+    the 8 seeds, and its selection probability is at least 0.2 above Push's on average (the
+    selector follows the LP of the module being learned); by the end Reach is learned and its
+    competence has caught up."""
     records = developmental_run()
     lp, probs = np.asarray(records["lp"]), np.asarray(records["selector_probs"])
     reach, push, distract = 0, 1, 2
@@ -332,18 +344,17 @@ def test_curious_ignores_the_distractor_and_reach_lp_rises():
     np.testing.assert_allclose(probs[..., distract][any_lp], 0.4 / 3, rtol=1e-5)
     np.testing.assert_allclose(probs[..., distract][~any_lp], 1 / 3, rtol=1e-5)
     competence = np.asarray(records["competence"])[..., reach]
-    for seed in range(2):
-        assert (competence[seed] > 0.1).any(), competence
-        start = int(np.argmax(competence[seed] > 0.1))
-        window = slice(start, start + 4)
-        assert competence[seed, window].size == 4, "Reach was learned too late to check"
-        for other in (push, distract):
-            assert np.all(lp[seed, window, reach] > lp[seed, window, other]), (seed, lp[seed])
-            assert np.all(probs[seed, window, reach] > probs[seed, window, other]), (
-                seed, probs[seed])
-    late = slice(-5, None)
-    assert np.all(records["eval_success"][:, late, reach].mean(1) >= 0.8)
-    assert np.all(competence[:, -1] >= 0.8), competence
+    assert np.all((competence > 0.3).any(1)), competence
+    starts = np.argmax(competence > 0.3, axis=1)
+    assert np.all(starts + 4 <= competence.shape[1]), ("Reach was learned too late", starts)
+    lp_reach, lp_push = (_window_means(lp[..., m], starts) for m in (reach, push))
+    assert lp_reach.mean() >= 2 * lp_push.mean(), (lp_reach, lp_push)
+    assert (lp_reach > lp_push).sum() >= 6, (lp_reach, lp_push)
+    p_reach, p_push = (_window_means(probs[..., m], starts) for m in (reach, push))
+    assert p_reach.mean() >= p_push.mean() + 0.2, (p_reach, p_push)
+    late = records["eval_success"][:, -5:, reach].mean(1)
+    assert late.mean() >= 0.9 and np.all(late >= 0.5), late
+    assert competence[:, -1].mean() >= 0.8, competence[:, -1]
 
 
 def test_flat_layout_refuses_interest_replay():
@@ -353,24 +364,30 @@ def test_flat_layout_refuses_interest_replay():
 
 
 def test_sensor_perturbation_takes_effect_at_its_epoch_and_lp_reacts():
-    """Finding 5 on the stand-in: after 14 epochs (Reach learned: eval success 1.0 in both
-    seeds) the agent perceives its own position 14 cm off. Everything before is bitwise the
-    unperturbed run; from the 15th epoch Reach fails its evaluations, within 4 epochs its
-    competence falls at least 0.4 below the unperturbed run's, and its LP (|change| of
-    competence, so a fall counts) is positive in each of those 4 epochs."""
+    """Finding 5 on the stand-in (8 seeds): after 14 epochs, when Reach is learned, the agent
+    perceives its own position 14 cm off. Exactly: everything before is bitwise the
+    unperturbed run (the same process), and from the 15th epoch Reach fails every evaluation
+    (14 cm is nearly 3 success radii). Over seeds, with margins: Reach's eval success averages
+    at least 0.8 over the 3 epochs before the fault and in the first epoch after it when
+    unperturbed; within 4 epochs its competence falls at least 0.5 below the unperturbed run's
+    on average (0.3 in every seed); its LP (|change| of competence, so a fall counts) is
+    positive in at least 3/4 of those seed-epochs and at least 0.2 above the unperturbed run's
+    on average."""
     after = 14
     clean = developmental_run()
     hit = _developmental(tr.SensorPerturbation("reach", after, (0.1, 0.1, 0.0)))
     reach = 0
     for key in ("eval_success", "lp", "competence", "selector_probs", "critic_loss"):
         np.testing.assert_array_equal(hit[key][:, :after], clean[key][:, :after], err_msg=key)
-    assert np.all(clean["eval_success"][:, after - 1, reach] == 1.0)  # learned before the fault
+    assert clean["eval_success"][:, after - 3:after, reach].mean() >= 0.8  # learned by then
     assert np.all(hit["eval_success"][:, after, reach] == 0.0)  # fails from that very epoch
-    assert np.all(clean["eval_success"][:, after, reach] == 1.0)
+    assert clean["eval_success"][:, after, reach].mean() >= 0.8
     window = slice(after, after + 4)
     fall = (clean["competence"][:, window, reach] - hit["competence"][:, window, reach]).max(1)
-    assert np.all(fall >= 0.4), fall
-    assert np.all(hit["lp"][:, window, reach] > 0), hit["lp"][:, window, reach]
+    assert fall.mean() >= 0.5 and np.all(fall >= 0.3), fall
+    lp_hit, lp_clean = hit["lp"][:, window, reach], clean["lp"][:, window, reach]
+    assert (lp_hit > 0).mean() >= 0.75, lp_hit
+    assert lp_hit.mean() >= lp_clean.mean() + 0.2, (lp_hit, lp_clean)
 
 
 def test_sensor_perturbation_names_a_module_of_the_task(env):

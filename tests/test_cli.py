@@ -1,7 +1,7 @@
 """The curious-bench CLI: the smoke protocol end to end, kill-and-rerun, and bad inputs.
 
 One module fixture runs the smoke protocol in a subprocess that kills itself right after the
-store commits its first cell (tests/kill_after_first_cell.py: an exact kill point, not a race),
+store commits its first cell (tests/signal_after_first_cell.py: an exact kill point, not a race),
 and reruns it; every test then reads that one store (JAX's persistent compile cache, shared with
 the subprocess, makes reruns of this file fast).
 """
@@ -38,11 +38,12 @@ def _finished(store_path, status="finished"):
         return {}
 
 
-def _run_and_kill_after_first_cell(argv, log):
-    """Run `curious-bench run` in a child that SIGKILLs itself right after the store commits
-    its first finished cell (tests/kill_after_first_cell.py, loaded as an agent plug-in
-    module); its stderr goes to `log`, a file, so a full pipe can never block it."""
-    env = {**os.environ, agents.PLUGIN_ENV: "kill_after_first_cell",
+def _run_and_signal_after_first_cell(argv, log, name="KILL"):
+    """Run `curious-bench run` in a child that sends itself SIG`name` right after the store
+    commits its first finished cell (tests/signal_after_first_cell.py, loaded as an agent
+    plug-in module); its stderr goes to `log`, a file, so a full pipe can never block it."""
+    env = {**os.environ, agents.PLUGIN_ENV: "signal_after_first_cell",
+           "CURIOUS_BENCH_TEST_SIGNAL": name,
            "PYTHONPATH": os.pathsep.join(filter(None, [str(pathlib.Path(__file__).parent),
                                                        os.environ.get("PYTHONPATH")]))}
     with open(log, "wb") as err:
@@ -56,7 +57,7 @@ def smoke_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("smoke")
     store, work = root / "results.sqlite", root / "work"
     argv = ["run", "--protocol", "smoke", "--store", str(store), "--work-dir", str(work)]
-    code = _run_and_kill_after_first_cell(argv, root / "child.log")
+    code = _run_and_signal_after_first_cell(argv, root / "child.log")
     log = (root / "child.log").read_text()[-2000:]
     assert code == -signal.SIGKILL, log
     before = _finished(store)
@@ -84,6 +85,49 @@ def test_kill_and_rerun_loses_nothing_and_duplicates_nothing(smoke_run):
             str(smoke_run["work"])]
     assert cli.main(argv) == 0
     assert _finished(smoke_run["store"]) == after
+
+
+@pytest.mark.parametrize("name", ["INT", "TERM"])
+def test_a_signal_stops_the_run_with_one_line_and_a_rerun_finishes_it(tmp_path, name):
+    """Ctrl-C (SIGINT) or SIGTERM right after the first cell is stored: one line that says what
+    finished, what resumes and how to rerun, no traceback, exit 128 + the signal; the store
+    keeps the first cell, and a rerun finishes every trial exactly once."""
+    store, work = tmp_path / "results.sqlite", tmp_path / "work"
+    argv = ["run", "--protocol", "smoke", "--store", str(store), "--work-dir", str(work)]
+    code = _run_and_signal_after_first_cell(argv, tmp_path / "child.log", name)
+    log = (tmp_path / "child.log").read_text()
+    assert code == 128 + signal.Signals["SIG" + name], log
+    assert "Traceback" not in log, log
+    (line,) = [ln for ln in log.splitlines() if ln.startswith("curious-bench:")]
+    n_trials = N_SEEDS * len(SMOKE.cells())
+    assert line.startswith(f"curious-bench: interrupted by SIG{name}: {N_SEEDS} of "
+                           f"{n_trials} trials ended in {store}"), line
+    assert f"rerun: curious-bench run --protocol smoke --store {store}" in line, line
+    before = _finished(store)
+    assert len(before) == N_SEEDS
+    if name == "TERM":
+        return  # the rerun is the same as after SIGINT
+    assert cli.main(argv) == 0
+    after = _finished(store)
+    assert set(after) == {proto.trial_id(c, s) for c in SMOKE.cells() for s in c.seeds}
+    assert all(after[t] == wall for t, wall in before.items())
+    with Store(store, create=False) as s:
+        assert s.count("epochs") == n_trials * SMOKE.train.n_epochs  # every trial once
+
+
+def test_help_shows_each_option_as_prose(capsys, monkeypatch):
+    """Each option's help is its docstring entry as one paragraph: no line break mid-sentence
+    (tyro keeps a break before a line that starts with a non-letter)."""
+    import docstring_parser
+
+    monkeypatch.setenv("COLUMNS", "1000")  # so the formatter wraps nothing
+    for name, fn in cli.COMMANDS.items():
+        with pytest.raises(SystemExit):
+            cli.main([name, "--help"])
+        out = capsys.readouterr().out
+        for param in docstring_parser.parse(cli.unwrap_args(fn.__doc__)).params:
+            text = " ".join(param.description.split())
+            assert "\n" not in param.description and text in out, (name, param.arg_name)
 
 
 def test_smoke_end_to_end_leaderboard(smoke_run):

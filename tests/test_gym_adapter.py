@@ -160,3 +160,19 @@ def test_drawn_module_with_empty_infos_says_what_to_set(gym_env):
     achieved, desired, _, _ = _episode(gym_env, None)
     with pytest.raises(ValueError, match="copy_info_dict=True"):
         gym_env.compute_reward(achieved, desired, [{} for _ in achieved])
+
+
+def test_one_module_task_is_a_fixed_module_for_sb3():
+    """A one-module task has only one module to draw, so the adapter fixes it: SB3's default
+    empty infos (copy_info_dict=False) relabel rewards as the env computed them."""
+    from curious_bench.tasks import Kind, Module, TaskConfig
+
+    env = GymGoalEnv(TaskConfig(n_cubes=1, modules=(Module(Kind.PUSH, 0),)))
+    assert env.module == 0
+    achieved, desired, infos, rewards = _episode(env, 0)
+    empty = np.array([{} for _ in infos], object)  # what SB3's HerReplayBuffer passes
+    np.testing.assert_array_equal(env.compute_reward(achieved, desired, empty), rewards)
+    # A relabelled goal the cube reached scores 0 (success), whatever the infos hold.
+    np.testing.assert_array_equal(env.compute_reward(achieved, achieved, list(empty)),
+                                  np.zeros(len(achieved), np.float32))
+    env.close()

@@ -5,6 +5,7 @@ fails once is retried, and the head is shut down. CI installs the `ray` extra: n
 import dataclasses
 import pathlib
 import sys
+import time
 
 import pytest
 import ray
@@ -39,6 +40,14 @@ def fail_first_time(marker: str) -> str:
 def bad_input_first_time(marker: str) -> str:
     """Like `fail_first_time`, with the `UserError` that bad input raises."""
     return _raise_first_time(marker, UserError, "bad input {name}")
+
+
+def mark_after(marker_and_seconds: tuple[str, float]) -> str:
+    """Sleeps, then leaves `marker` behind: a cell still running, or one already done (0 s)."""
+    marker, seconds = marker_and_seconds
+    time.sleep(seconds)
+    pathlib.Path(marker).write_text("ran to the end")
+    return marker
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +105,17 @@ def test_a_failed_task_is_retried(executor, tmp_path):
         list(no_retry.map(fail_first_time, [str(tmp_path / "m2")]))
 
 
+def test_an_interrupted_map_stops_the_worker_still_running(executor, tmp_path):
+    """An interrupted run closes the map (runner.run_cells): a task still running is killed,
+    not left to finish its cell on the cluster."""
+    slow, fast = str(tmp_path / "slow"), str(tmp_path / "fast")
+    arriving = executor.map(mark_after, [(slow, 8.0), (fast, 0.0)])
+    assert next(arriving) == fast
+    arriving.close()
+    time.sleep(12)  # past the slow task's end, had it run on
+    assert not pathlib.Path(slow).exists()
+
+
 def test_bad_arguments_are_value_errors():
     with pytest.raises(ValueError, match="max_retries"):
         RayExecutor("local", max_retries=-1)
@@ -148,7 +168,8 @@ class FakeRay:
             raise ref.error
         return ref.value
 
-    def cancel(self, ref):
+    def cancel(self, ref, force=False):
+        assert force, "a running cell is stopped, not left to finish its chunk"
         self.cancelled.append(ref)
 
 
@@ -161,6 +182,16 @@ def test_results_that_finished_before_a_failure_are_yielded_before_it_is_raised(
         for value in ray_executor.as_completed(fake, refs):
             got.append(value)
     assert got == [0, 1, 2] and fake.cancelled == [slow]
+
+
+def test_closing_the_results_early_cancels_the_tasks_still_running():
+    """What an interrupted run does (runner.run_cells closes the map on its way out)."""
+    fake = FakeRay()
+    slow = [FakeRef("a", ready=False), FakeRef("b", ready=False)]
+    arriving = ray_executor.as_completed(fake, [FakeRef(0), *slow])
+    assert next(arriving) == 0
+    arriving.close()
+    assert fake.cancelled == slow
 
 
 def test_a_returned_user_error_is_raised_after_the_finished_results():

@@ -1,0 +1,183 @@
+"""Compare the trials two results stores share: bitwise, or else statistically, cell by cell.
+
+    curious-bench compare A.sqlite B.sqlite [--protocol quick] [--margin 0.1] [--bitwise]
+
+A trial's id hashes its whole config, so a trial id in both stores is the same experiment. On
+the same CPU kind and library versions the program computes the same bits, so its epochs agree
+in every recorded number (wall times aside): the check that a refactor left results as they
+were (`--bitwise` makes any other outcome an error). On another CPU kind (XLA:CPU rounds
+differently with and without AVX-512) or a GPU, the same seeds follow other trajectories from
+the first epochs on, and the question becomes whether the two sets of seeds agree as samples.
+Per cell, the two stores' seeds are then compared on final success and AUC (the leaderboard's
+measures) by an equivalence test: the paired mean difference B - A (seed s in A against seed
+s in B) has a 90 % Student-t CI inside (-margin, +margin), which is the two one-sided t-tests
+(TOST) at alpha 0.05. The default margin, 0.1, is the SPEC's half-width of one evaluation's own
+95 % CI at 95 rollouts. A cell whose CI leaves that band is reported as not shown consistent,
+which with few seeds can also mean too few seeds to tell. Read-only: neither store is changed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sqlite3
+from collections import defaultdict
+
+import numpy as np
+from scipy import stats as sps
+
+from curious_bench import stats
+from curious_bench.errors import UserError
+
+FIELDS = ("env_steps", "eval_success_mean", "eval_success_json", "competence_json", "lp_json",
+          "selector_probs_json", "metrics_json")
+OLD_COLUMNS = {"eval_success_mean": "success_mean", "eval_success_json": "success_json",
+               "selector_probs_json": "probs_json"}  # schemas 1-2's names (store.OLD_COLUMNS)
+MARGIN = 0.1
+CONFIDENCE = 0.90  # a 90 % CI inside the band is TOST at alpha 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    cell: tuple[str, int, str, str, str]  # (protocol, version, cell id, task, agent)
+    seed: int
+    epochs: dict[int, tuple]  # epoch -> FIELDS
+
+    def curve(self) -> tuple[np.ndarray, np.ndarray]:
+        """(env steps, mean eval success) per epoch, in epoch order."""
+        rows = [self.epochs[e] for e in sorted(self.epochs)]
+        return np.array([r[0] for r in rows], float), np.array([r[1] for r in rows], float)
+
+    def final(self) -> float:
+        return float(self.curve()[1][-1])
+
+    def auc(self) -> float:
+        steps, success = self.curve()
+        return float(stats.auc(success, steps))
+
+
+def read(path: str, protocol: str | None) -> dict[str, Trial]:
+    """The finished trials of a store, by trial id (opened read-only; any schema version)."""
+    try:
+        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        old = con.execute("PRAGMA user_version").fetchone()[0] < 3
+        columns = [OLD_COLUMNS.get(f, f) if old else f for f in FIELDS]
+        query = ("SELECT t.trial_id, t.protocol, t.protocol_version, t.cell_id, t.task, "
+                 f"t.agent, t.seed, e.epoch, "
+                 f"{', '.join('e.' + c for c in columns)} FROM epochs e JOIN trials t "
+                 "USING (trial_id) WHERE t.status = 'finished'")
+        rows = con.execute(query + (" AND t.protocol = ?" if protocol else ""),
+                           [protocol] if protocol else []).fetchall()
+        con.close()
+    except sqlite3.Error as e:
+        raise UserError(f"cannot read {path} as a results store: {e}") from None
+    trials: dict[str, Trial] = {}
+    for tid, proto, version, cid, task, agent, seed, epoch, *values in rows:
+        trial = trials.setdefault(tid, Trial((proto, int(version), cid, task, agent), int(seed),
+                                             {}))
+        trial.epochs[int(epoch)] = tuple(values)
+    return trials
+
+
+@dataclasses.dataclass(frozen=True)
+class Measure:
+    """B - A on one measure over a cell's seeds: the mean paired difference and its CI."""
+
+    name: str
+    mean: float
+    low: float
+    high: float
+
+    def within(self, margin: float) -> bool:
+        return -margin < self.low and self.high < margin
+
+    def __str__(self) -> str:
+        return f"{self.name} {self.mean:+.3f} [{self.low:+.3f}, {self.high:+.3f}]"
+
+
+def paired_difference(name: str, a: list[float], b: list[float]) -> Measure:
+    """Mean of b - a with its `CONFIDENCE` Student-t CI (a zero-width CI where every
+    difference is the same, NaN where fewer than 2 seeds)."""
+    d = np.asarray(b, float) - np.asarray(a, float)
+    if d.size < 2:
+        return Measure(name, float(d.mean()) if d.size else np.nan, np.nan, np.nan)
+    if np.all(d == d[0]):
+        return Measure(name, float(d[0]), float(d[0]), float(d[0]))
+    low, high = sps.ttest_1samp(d, 0.0).confidence_interval(CONFIDENCE)
+    return Measure(name, float(d.mean()), float(low), float(high))
+
+
+@dataclasses.dataclass(frozen=True)
+class CellComparison:
+    protocol: str
+    version: int
+    task: str
+    agent: str
+    seeds: int
+    epochs: int
+    differing_epochs: int
+    largest: tuple[float, int, int]  # (|difference| of mean eval success, seed, epoch)
+    measures: tuple[Measure, ...]
+
+    @property
+    def bitwise(self) -> bool:
+        return self.differing_epochs == 0
+
+    def consistent(self, margin: float) -> bool:
+        return self.bitwise or all(m.within(margin) for m in self.measures)
+
+    def line(self, margin: float) -> str:
+        head = (f"{self.protocol} v{self.version} {self.task} {self.agent}: {self.seeds} seeds, "
+                f"{self.epochs} epochs: ")
+        if self.bitwise:
+            return head + "bitwise"
+        size, seed, epoch = self.largest
+        verdict = ("consistent" if self.consistent(margin) else "not shown consistent")
+        return (head + f"{self.differing_epochs} epochs differ; largest difference in mean eval "
+                f"success {size:.3f} (seed {seed}, epoch {epoch}); B - A, "
+                f"{CONFIDENCE:.0%} CI: {', '.join(map(str, self.measures))}: {verdict} "
+                f"within +-{margin:g}")
+
+
+def compare_cell(pairs: list[tuple[Trial, Trial]]) -> CellComparison:
+    """One cell's trials, each as (A's, B's) copy of the same trial id."""
+    (proto, version, _, task, agent) = pairs[0][0].cell
+    keys = [(a, b, e) for a, b in pairs for e in sorted(a.epochs.keys() & b.epochs.keys())]
+    differing = [(a, b, e) for a, b, e in keys if a.epochs[e] != b.epochs[e]]
+    largest = max(((abs(a.epochs[e][1] - b.epochs[e][1]), a.seed, e) for a, b, e in differing),
+                  default=(0.0, -1, -1))
+    measures = tuple(paired_difference(name, [getattr(a, name)() for a, _ in pairs],
+                                       [getattr(b, name)() for _, b in pairs])
+                     for name in ("final", "auc"))
+    return CellComparison(proto, version, task, agent, len(pairs), len(keys) // max(len(pairs), 1),
+                          len(differing), largest, measures)
+
+
+def compare(path_a: str, path_b: str, protocol: str | None = None) -> list[CellComparison]:
+    """Per cell that the stores share (trials with the same id in both), its comparison."""
+    a, b = read(path_a, protocol), read(path_b, protocol)
+    cells: dict[tuple, list[tuple[Trial, Trial]]] = defaultdict(list)
+    for tid in sorted(a.keys() & b.keys()):
+        cells[a[tid].cell].append((a[tid], b[tid]))
+    return [compare_cell(sorted(pairs, key=lambda p: p[0].seed))
+            for _, pairs in sorted(cells.items())]
+
+
+def report(path_a: str, path_b: str, protocol: str | None = None, margin: float = MARGIN,
+           bitwise: bool = False) -> tuple[list[str], int]:
+    """(lines to print, exit status): 0 when every shared cell is bitwise (with `bitwise`) or
+    bitwise or consistent (without), 1 otherwise; a store pair with nothing shared is an error."""
+    if not 0 < margin < 1:
+        raise UserError(f"--margin must be in (0, 1), got {margin:g}")
+    cells = compare(path_a, path_b, protocol)
+    if not cells:
+        raise UserError(f"{path_a} and {path_b} share no finished trial"
+                        + (f" of protocol {protocol!r}" if protocol else ""))
+    lines = [c.line(margin) for c in cells]
+    n_bitwise = sum(c.bitwise for c in cells)
+    n_consistent = sum(c.consistent(margin) and not c.bitwise for c in cells)
+    trials = sum(c.seeds for c in cells)
+    lines.append(f"{len(cells)} shared cells, {trials} trials: {n_bitwise} bitwise, "
+                 f"{n_consistent} consistent within +-{margin:g}, "
+                 f"{len(cells) - n_bitwise - n_consistent} not shown consistent")
+    ok = n_bitwise == len(cells) if bitwise else n_bitwise + n_consistent == len(cells)
+    return lines, 0 if ok else 1
