@@ -6,7 +6,8 @@
   ddpg       DDPG losses, update, Polyak targets, exploration (every agent's default learner)
   td3        TD3: twin critics, target smoothing, delayed actor (the example of a new learner)
   selectors  module selectors as (init, probs, update, diagnostics) pure functions
-  train      make_train(env, config, selector) -> train(key): the whole run as one XLA program
+  train      make_train(env, config, agent, perturbation) -> Trainer: init(key) and
+             run(state, n_epochs), the whole run as one XLA program
   standin    a cheap pure-JAX task with the real env's interface, for fast learner tests
   agents     frozen agent configs and their registry (curious, muvfa-random, ...)
   example_competence   an agent added from outside the core (README: "Adding an agent")

@@ -220,8 +220,9 @@ def notes(baseline: str) -> str:
     """What the numbers and marks in the tables mean."""
     return (f"Mean over seeds ± the {stats.SEED_CI} (t(0.975, n - 1) standard errors); IQM with "
             f"a percentile-bootstrap 95 % CI. Marks against `{baseline}` in the same protocol, "
-            f"version, budget and task (one-tailed Mann-Whitney U over seeds, alpha = "
-            f"{stats.ALPHA}): ▲ better, ▼ worse, no mark: no significant difference, "
+            f"version, budget and task (exact one-tailed Mann-Whitney U over seeds, each "
+            f"direction at alpha = {stats.ALPHA}, so a mark is a two-sided test at "
+            f"{2 * stats.ALPHA:g}): ▲ better, ▼ worse, no mark: no significant difference, "
             f"{stats.NOT_TESTABLE}: too few seeds for alpha = {stats.ALPHA} (even complete "
             f"separation gives p >= alpha: 3 vs 3 seeds gives at best p = "
             f"{stats.min_pvalue(3, 3):.2f}), {NO_BASELINE}: `{baseline}` has no trials there; "
@@ -336,7 +337,8 @@ def headline_markdown(headline: Headline, baseline: str = DEFAULT_BASELINE) -> l
         ["task", *headline.agents],
         ([task, *("<br>".join(c) for c in cells)] for task, cells in headline.rows))
     return lines + ["", f"Marks against `{baseline}`: ▲ better, ▼ worse (one-tailed "
-                        "Mann-Whitney U over seeds, alpha 0.01); times are median env steps, "
+                        f"Mann-Whitney U over seeds, each direction at alpha {stats.ALPHA}: a "
+                        f"two-sided test at {2 * stats.ALPHA:g}); times are median env steps, "
                         "`>N` censored (see the notes above).", ""]
 
 

@@ -218,8 +218,9 @@ def results_markdown(study: Protocol, rows: list[dict]) -> str:
 
     body = "\n".join(markdown_table(header, map(cells, rows))) + "\n"
     note = (f"\n± is the {stats.SEED_CI} (t(0.975, n - 1) standard errors). ▲ / ▼: better "
-            f"/ worse than `{study.baseline}` on the same task, one-tailed Mann-Whitney U, alpha "
-            f"{stats.ALPHA}; no mark: tested, no significant difference; {stats.NOT_TESTABLE}: "
+            f"/ worse than `{study.baseline}` on the same task, one-tailed Mann-Whitney U, each "
+            f"direction at alpha {stats.ALPHA} (a two-sided test at {2 * stats.ALPHA:g}); "
+            f"no mark: tested, no significant difference; {stats.NOT_TESTABLE}: "
             f"too few seeds for alpha = {stats.ALPHA} (even complete separation gives p >= "
             f"alpha); {stats.NO_BASELINE}: `{study.baseline}` has no finished trials on that task. "
             f"AUC: the time-average of the achievable success curve over env steps. Env steps "

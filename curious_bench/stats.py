@@ -257,7 +257,8 @@ def _earliness(steps, censored, base_steps, base_censored) -> tuple[np.ndarray, 
 def median_time(steps, censored) -> tuple[float, bool]:
     """The median time over seeds, and whether it is censored: when half the seeds or more
     never got there the median is only known to be at least the budget, returned as the budget
-    with censored True; otherwise the lower median of the observed and censored times."""
+    with censored True; otherwise the ordinary median (with an even number of seeds, the mean
+    of the two middle times, both observed since fewer than half are censored)."""
     steps, censored = np.asarray(steps, float), np.asarray(censored, bool)
     finite = np.isfinite(steps)
     if not finite.any():
@@ -265,8 +266,7 @@ def median_time(steps, censored) -> tuple[float, bool]:
     steps, censored = steps[finite], censored[finite]
     if 2 * censored.sum() >= steps.size:
         return float(steps[censored].max()), True
-    ranks = censored_ranks(steps, censored)
-    return float(np.quantile(ranks, 0.5, method="inverted_cdf")), False
+    return float(np.median(censored_ranks(steps, censored))), False
 
 
 def format_time(steps: float, censored: bool) -> str:

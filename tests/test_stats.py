@@ -173,7 +173,8 @@ def test_median_time_is_censored_when_half_the_seeds_never_got_there():
     assert stats.median_time([100, 200, 300], [False] * 3) == (200.0, False)
     assert stats.median_time([100, 200, 1000, 1000, 1000], [False, False, True, True, True]) \
         == (1000.0, True)
-    assert stats.median_time([100, 200, 300, 1000], [False, False, False, True]) == (200.0, False)
+    # Even seeds: the ordinary median, the mean of the two middle times (not the lower one).
+    assert stats.median_time([100, 200, 300, 1000], [False, False, False, True]) == (250.0, False)
     # Exactly half censored: the median is not known to be below the budget.
     assert stats.median_time([100, 200, 1000, 1000], [False, False, True, True]) == (1000.0, True)
     assert stats.format_time(1000.0, True) == ">1k"
