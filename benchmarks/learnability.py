@@ -21,6 +21,16 @@ the other arguments must stay the same (the checkpoint's metadata is checked).
 `python benchmarks/learnability.py table --epoch 6 RECORD ...` prints the records' success at
 one epoch as a markdown table (the fidelity ablation's).
 
+Learner knobs for the learner-efficiency study (`--hidden`, `--actor-lr`, `--critic-lr`,
+`--polyak`) change the agent's actor-critic hyperparameters; at their defaults they stay out of
+the identity, so earlier records resume. `--stop-at X` ends the run (it can be resumed with more
+`--epochs`) once the seeds' mean eval success reaches X. The record holds, per epoch,
+`env_steps`, `sample_updates` (updates x batch, per seed) and each seed's success, and once
+`flops_per_sample_update` (XLA's count for one compiled update at the run's shapes, over the
+batch). `python benchmarks/learnability.py study RECORD ...` writes the study's table: per
+record, per seed, the sample-updates, env steps and wall time until success first reaches 0.5
+and 0.9 (`>N`: not within the N of the run).
+
 For a Pick&Place module the record also holds a lift probe after every epoch: `--lift-goals`
 noise-free episodes per seed (a few seconds, counted in the epoch's wall time) on goals drawn
 all in the air (table_goal_p 0, whatever the run
@@ -44,13 +54,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from curious_bench import provenance, runtime, tasks
-from curious_bench.baselines import agents
-from curious_bench.baselines import checkpoint as ckpt
-from curious_bench.baselines import train as tr
-from curious_bench.tasks import modules as mod
-from curious_bench.tasks import scene
-from curious_bench.tasks.config import ORIGINAL_SETTINGS
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from learner_peak import update_cost  # noqa: E402  (XLA's FLOP count of one update)
+
+from curious_bench import provenance, runtime, tasks  # noqa: E402
+from curious_bench.baselines import agents  # noqa: E402
+from curious_bench.baselines import checkpoint as ckpt  # noqa: E402
+from curious_bench.baselines import train as tr  # noqa: E402
+from curious_bench.tasks import modules as mod  # noqa: E402
+from curious_bench.tasks import scene  # noqa: E402
+from curious_bench.tasks.config import ORIGINAL_SETTINGS  # noqa: E402
 
 # Every single-module variant a learnability run can use: (module, cubes the scene needs).
 _CHOICES = (mod.Module(mod.Kind.PUSH, 0), mod.Module(mod.Kind.PUSH, 1),
@@ -59,9 +72,14 @@ _CHOICES = (mod.Module(mod.Kind.PUSH, 0), mod.Module(mod.Kind.PUSH, 1),
 MODULES = {m.name: (m, max(m.cube, m.target) + 1) for m in _CHOICES}
 # Arguments that define the run: a resumed run must use the same ones.
 IDENTITY = ("module", "agent", "seeds", "n_envs", "cycles", "updates", "batch_size", "n_eval",
-            "buffer_episodes", "table_goal_p", "original", "lift_goals")
+            "buffer_episodes", "table_goal_p", "original", "lift_goals", "hidden", "actor_lr",
+            "critic_lr", "polyak")
+_HP = agents.DDPGConfig()
 # Options added after runs were recorded: at these values they stay out of the identity.
-LATER_DEFAULTS = {"table_goal_p": 0.0, "original": [], "lift_goals": 100}
+LATER_DEFAULTS = {"table_goal_p": 0.0, "original": [], "lift_goals": 100,
+                  "hidden": list(_HP.hidden), "actor_lr": _HP.actor_lr,
+                  "critic_lr": _HP.critic_lr, "polyak": _HP.polyak}
+THRESHOLDS = (0.5, 0.9)  # the study table's success levels
 
 
 def table(paths: list[pathlib.Path], epoch: int) -> str:
@@ -90,6 +108,70 @@ def table(paths: list[pathlib.Path], epoch: int) -> str:
     return "\n".join(rows)
 
 
+def first_reach(values, x, threshold: float) -> float | None:
+    """x at the first point where values >= threshold (None: never)."""
+    hits = np.flatnonzero(np.asarray(values) >= threshold)
+    return float(np.asarray(x)[hits[0]]) if hits.size else None
+
+
+def _when(value: float | None, total: float, fmt) -> str:
+    return fmt(value) if value is not None else f">{fmt(total)}"
+
+
+def _config(ident: dict) -> str:
+    hidden = ident.get("hidden", LATER_DEFAULTS["hidden"])
+    ratio = ident["updates"] * ident["batch_size"] / (ident["n_envs"] * 50)
+    parts = [f"{len(hidden)} x {'/'.join(map(str, sorted(set(hidden))))}",
+             f"batch {ident['batch_size']}", f"{ratio:g} su/step"]
+    for name in ("actor_lr", "critic_lr", "polyak"):
+        if name in ident:
+            parts.append(f"{name} {ident[name]:g}")
+    return ", ".join(parts)
+
+
+def study_table(paths: list[pathlib.Path], command: str = "") -> str:
+    """Markdown: per record and seed, the sample-updates, env steps and wall time until its
+    eval success first reaches each of THRESHOLDS (and the seeds' mean), censored at the run's
+    end; with FLOPs per sample-update, the device and how far each run got."""
+    sci = lambda v: f"{v:.2g}"  # noqa: E731
+    kilo = lambda v: f"{v / 1000:.0f}k"  # noqa: E731
+    secs = lambda v: f"{v:.0f}"  # noqa: E731
+    rows = ["| config | MFLOP / sample-update | seed | " + " | ".join(
+        f"to {t}: sample-updates / env steps / wall s" for t in THRESHOLDS)
+        + " | run: sample-updates / env steps / wall s, final success |",
+        "|---|---|---|" + "---|" * len(THRESHOLDS) + "---|"]
+    devices = set()
+    for path in paths:
+        r = json.loads(path.read_text())
+        ident = r["identity"]
+        devices.add(r["device"])
+        su = r.get("sample_updates") or [u * ident["batch_size"] for u in r["updates"]]
+        success = np.asarray(r["success"])  # epochs x seeds
+        if not len(su):
+            rows.append(f"| {_config(ident)} | | | " + " | " * len(THRESHOLDS) + "no epoch yet |")
+            continue
+        flops = r.get("flops_per_sample_update")
+        seeds = [(f"{s}", success[:, s]) for s in range(success.shape[1])]
+        for label, curve in seeds + [("mean", success.mean(1))]:
+            cells = []
+            for t in THRESHOLDS:
+                cells.append(" / ".join(_when(first_reach(curve, x, t), x[-1], f) for x, f in
+                                        ((su, sci), (r["env_steps"], kilo), (r["wall_s"], secs))))
+            run = (f"{sci(su[-1])} / {kilo(r['env_steps'][-1])} / {secs(r['wall_s'][-1])}, "
+                   f"{curve[-1]:.2f}")
+            rows.append(f"| {_config(ident)} ({path.stem}) | "
+                        f"{'' if flops is None else f'{flops / 1e6:.2f}'} | {label} | "
+                        + " | ".join(cells) + f" | {run} |")
+    head = ["# Learner-efficiency study: Push(cube 0) alone", "",
+            f"Generated by `{command}`." if command else "", "",
+            "Each seed's eval success (40 goals per seed and epoch) against the sample-updates "
+            "(updates x batch), env steps and wall time (all seeds vmapped in one program, "
+            "compile excluded) of its run; `>N`: not reached within the run's N. `mean`: the "
+            "seeds' mean success. su/step: sample-updates per env step.", "",
+            "Devices: " + "; ".join(sorted(devices)), ""]
+    return "\n".join(head + rows) + "\n"
+
+
 def parse(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--module", default="push0", choices=sorted(MODULES))
@@ -110,6 +192,15 @@ def parse(argv=None) -> argparse.Namespace:
                         "one per row)")
     p.add_argument("--lift-goals", type=int, default=100,
                    help="all-air probe episodes per seed and epoch (Pick&Place modules)")
+    p.add_argument("--hidden", type=int, nargs="+", default=list(_HP.hidden),
+                   help="hidden layer widths of actor and critic")
+    p.add_argument("--actor-lr", type=float, default=_HP.actor_lr)
+    p.add_argument("--critic-lr", type=float, default=_HP.critic_lr)
+    p.add_argument("--polyak", type=float, default=_HP.polyak,
+                   help="target <- polyak * target + (1 - polyak) * main, once per cycle")
+    p.add_argument("--stop-at", type=float, default=None,
+                   help="stop once the seeds' mean eval success reaches this (not part of the "
+                        "identity: rerun with more --epochs to go on)")
     p.add_argument("--out", type=pathlib.Path, required=True)
     p.add_argument("--work-dir", type=pathlib.Path, default=None,
                    help="checkpoints (default: results/learnability/<out stem>)")
@@ -118,6 +209,14 @@ def parse(argv=None) -> argparse.Namespace:
                  "buffer_episodes", "lift_goals"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if min(args.hidden) < 1:
+        p.error(f"--hidden widths must be >= 1, got {args.hidden}")
+    if args.actor_lr <= 0 or args.critic_lr <= 0:
+        p.error("--actor-lr and --critic-lr must be > 0")
+    if not 0.0 <= args.polyak < 1.0:
+        p.error(f"--polyak must be in [0, 1), got {args.polyak}")
+    if args.stop_at is not None and not 0.0 < args.stop_at <= 1.0:
+        p.error(f"--stop-at must be in (0, 1], got {args.stop_at}")
     if not 0.0 <= args.table_goal_p <= 1.0:
         p.error(f"--table-goal-p must be in [0, 1], got {args.table_goal_p}")
     if args.table_goal_p and not args.module.startswith("pickplace"):
@@ -131,6 +230,14 @@ def task_for(module_name: str, table_goal_p: float = 0.0, original=()) -> tasks.
     module, n_cubes = MODULES[module_name]
     return tasks.TaskConfig(n_cubes=n_cubes, modules=(module,), table_goal_p=table_goal_p,
                             **{name: ORIGINAL_SETTINGS[name] for name in original})
+
+
+def agent_for(args) -> agents.Agent:
+    """`--agent` with the learner knobs of the command line."""
+    agent = agents.get(args.agent)
+    hp = dataclasses.replace(agent.ddpg, hidden=tuple(args.hidden), actor_lr=args.actor_lr,
+                             critic_lr=args.critic_lr, polyak=args.polyak)
+    return dataclasses.replace(agent, ddpg=hp)
 
 
 def identity(args) -> dict:
@@ -174,7 +281,7 @@ def fresh_record(args, task, config) -> dict:
             "identity": identity(args), "task": repr(task), "train_config": repr(config),
             "physics": dataclasses.asdict(task.physics), "device": provenance.device_description(),
             "versions": provenance.library_versions(), "sessions": [],
-            "env_steps": [], "updates": [], "success": [], "wall_s": []}
+            "env_steps": [], "updates": [], "sample_updates": [], "success": [], "wall_s": []}
 
 
 def main(argv=None) -> None:
@@ -187,6 +294,18 @@ def main(argv=None) -> None:
         t = p.parse_args(argv[1:])
         print(table(t.records, t.epoch))
         return
+    if argv[:1] == ["study"]:  # study [--out FILE] RECORD ...
+        p = argparse.ArgumentParser(prog="learnability.py study",
+                                    description="the learner-efficiency study's table")
+        p.add_argument("--out", type=pathlib.Path, default=None, help="markdown file to write")
+        p.add_argument("records", type=pathlib.Path, nargs="+")
+        t = p.parse_args(argv[1:])
+        text = study_table(t.records, command="python benchmarks/learnability.py "
+                           + " ".join(argv))
+        if t.out is not None:
+            t.out.write_text(text)
+        print(text)
+        return
     args = parse(argv)
     runtime.enable_compile_cache()
     task = task_for(args.module, args.table_goal_p, args.original)
@@ -194,15 +313,25 @@ def main(argv=None) -> None:
                             cycles_per_epoch=args.cycles, n_updates=args.updates,
                             batch_size=args.batch_size, buffer_episodes=args.buffer_episodes,
                             n_eval=args.n_eval)
-    trainer = tr.make_train(tasks.make(task), config, agents.get(args.agent))
-    state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), args.seeds))
-    record = fresh_record(args, task, config)
     previous = json.loads(args.out.read_text()) if args.out.exists() else None
     if previous is not None and previous.get("identity") != identity(args):
         # Checked before restoring: another --seeds or --buffer-episodes would otherwise fail
         # inside the restore as a mismatching checkpoint.
         sys.exit(f"error: {args.out} records a run with other arguments {previous['identity']}"
                  "; use another --out and --work-dir, or the same arguments")
+    if previous is not None and previous["env_steps"] and (
+            len(previous["env_steps"]) >= args.epochs or (
+                args.stop_at is not None and np.mean(previous["success"][-1]) >= args.stop_at)):
+        print(f"{args.out} already has {len(previous['env_steps'])} epochs (mean success "
+              f"{np.mean(previous['success'][-1]):.2f}): nothing to do", flush=True)
+        return
+    if previous is not None and previous["env_steps"] and ckpt.latest_step(args.work_dir) is None:
+        # Starting afresh would overwrite the recorded epochs (checkpoints are not committed).
+        sys.exit(f"error: {args.out} records {len(previous['env_steps'])} epochs but "
+                 f"{args.work_dir} holds no checkpoint to resume them from; use another --out")
+    trainer = tr.make_train(tasks.make(task), config, agent_for(args))
+    state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), args.seeds))
+    record = fresh_record(args, task, config)
     if ckpt.latest_step(args.work_dir) is not None:
         state, meta = ckpt.restore(args.work_dir, state)
         if meta["record"]["identity"] != identity(args):
@@ -221,6 +350,9 @@ def main(argv=None) -> None:
         probe = probe.lower(state.learner, jax.random.split(jax.random.key(1), args.seeds)
                             ).compile()
     session["compile_s"] = round(time.perf_counter() - start, 1)
+    if "flops_per_sample_update" not in record:  # outside the timed epochs
+        record["flops_per_sample_update"] = update_cost(trainer.env, trainer.agent.ddpg,
+                                                        args.batch_size)
     record["sessions"].append(session)
     wall_before = record["wall_s"][-1] if record["wall_s"] else 0.0
 
@@ -241,6 +373,7 @@ def main(argv=None) -> None:
         state, records = jax.block_until_ready(epoch(state))
         record["env_steps"].append(int(np.asarray(records["env_steps"])[0, 0]))
         record["updates"].append(len(record["env_steps"]) * args.cycles * args.updates)
+        record["sample_updates"] = [u * args.batch_size for u in record["updates"]]
         record["success"].append(np.asarray(records["eval_success_mean"])[:, 0].tolist())
         record["wall_s"].append(round(wall_before + time.perf_counter() - start, 1))
         lifted = ""
@@ -256,6 +389,10 @@ def main(argv=None) -> None:
         tmp = args.out.with_suffix(".tmp")
         tmp.write_text(json.dumps(record, indent=1) + "\n")
         tmp.replace(args.out)
+        if args.stop_at is not None and np.mean(record["success"][-1]) >= args.stop_at:
+            print(f"stopped: mean success {np.mean(record['success'][-1]):.2f} >= "
+                  f"{args.stop_at} (rerun with more --epochs to go on)", flush=True)
+            break
 
 
 if __name__ == "__main__":

@@ -74,8 +74,8 @@ def matmul_peak(shapes, batch: int, repeats: int) -> dict:
     return {"flops": flops, "seconds": seconds, "flops_per_s": flops / seconds}
 
 
-def learner_update(env, batch: int, repeats: int) -> dict:
-    hp = ddpg.DDPGConfig()
+def _compiled_update(env, batch: int, hp: ddpg.DDPGConfig):
+    """(compiled DDPG update, learner, minibatch, XLA's FLOP count) at `batch` rows."""
     layout = goal_layouts.MODULAR
     learner = jax.jit(ddpg.init, static_argnums=(1, 2, 3, 4, 5))(
         jax.random.PRNGKey(0), env.observation_size, env.num_modules, env.action_size, hp,
@@ -94,9 +94,21 @@ def learner_update(env, batch: int, repeats: int) -> dict:
     compiled = step.lower(learner, minibatch).compile()
     analysis = compiled.cost_analysis()
     analysis = analysis[0] if isinstance(analysis, (list, tuple)) else analysis
-    flops = float(analysis.get("flops", float("nan")))
+    return compiled, learner, minibatch, float(analysis.get("flops", float("nan")))
+
+
+def update_cost(env, hp: ddpg.DDPGConfig, batch: int) -> float:
+    """FLOPs per sample-update: XLA's count for one compiled DDPG update at `batch` rows on
+    `env`'s shapes with `hp`'s networks, over the batch."""
+    return _compiled_update(env, batch, hp)[3] / batch
+
+
+def learner_update(env, batch: int, repeats: int) -> dict:
+    hp = ddpg.DDPGConfig()
+    compiled, learner, minibatch, flops = _compiled_update(env, batch, hp)
     seconds = timed(compiled, learner, minibatch, repeats=repeats)
-    shapes = layer_shapes(layout.input_size(env.observation_size, env.num_modules),
+    shapes = layer_shapes(goal_layouts.MODULAR.input_size(env.observation_size,
+                                                          env.num_modules),
                           env.action_size, hp.hidden)
     return {"flops": flops, "seconds": seconds, "flops_per_s": flops / seconds,
             "sample_updates_per_s": batch / seconds, "layer_shapes": shapes}

@@ -2,6 +2,7 @@
 more epochs resumes from the checkpoint and extends it, and other arguments are refused."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -19,6 +20,8 @@ def test_record_every_epoch_and_resume(benchmark_script, tmp_path):
     bench.main([*args, "--epochs", "2"])
     first = json.loads(out.read_text())
     assert first["env_steps"] == [100, 200] and len(first["success"][0]) == 2
+    assert first["sample_updates"] == [16, 32]  # 1 update of 16 rows per epoch
+    assert first["flops_per_sample_update"] > 0
     bench.main([*args, "--epochs", "3"])  # resumes: one more epoch, the first two untouched
     record = json.loads(out.read_text())
     assert record["env_steps"] == [100, 200, 300]
@@ -31,6 +34,12 @@ def test_record_every_epoch_and_resume(benchmark_script, tmp_path):
         bench.main([*args, "--epochs", "4", "--updates", "2"])
     with pytest.raises(SystemExit, match="other arguments"):  # another state shape, too
         bench.main([*args, "--epochs", "4", "--seeds", "3"])
+    bench.main([*args, "--epochs", "3"])  # everything asked for is recorded: nothing runs
+    assert json.loads(out.read_text()) == record
+    shutil.rmtree(work)  # a record whose checkpoint is gone is refused, never overwritten
+    with pytest.raises(SystemExit, match="no checkpoint to resume them from"):
+        bench.main([*args, "--epochs", "4"])
+    assert json.loads(out.read_text()) == record
 
 
 def test_probe_record_counts_only_goals_above_the_success_radius(benchmark_script):
@@ -65,3 +74,37 @@ def test_table_reads_each_record_at_one_epoch(benchmark_script, tmp_path):
     lines = bench.table(paths, 2).splitlines()
     assert lines[2] == "| push0 | ours | 2 | 20 | 0.50 / 0.30 | 0.40 | - |"
     assert "original grip_from_qpos" in lines[3] and "epoch 1 of 2 so far" in lines[3]
+
+
+def test_learner_knobs_enter_the_identity_only_off_their_defaults(benchmark_script):
+    bench = benchmark_script("learnability")
+    default = bench.parse(["--out", "x.json"])
+    assert not {"hidden", "actor_lr", "critic_lr", "polyak"} & set(bench.identity(default))
+    args = bench.parse(["--out", "x.json", "--hidden", "128", "128", "--critic-lr", "3e-4"])
+    ident = bench.identity(args)
+    assert ident["hidden"] == [128, 128] and ident["critic_lr"] == 3e-4
+    assert "actor_lr" not in ident
+    hp = bench.agent_for(args).ddpg
+    assert hp.hidden == (128, 128) and hp.critic_lr == 3e-4 and hp.actor_lr == 1e-3
+    for bad in (["--hidden", "0"], ["--polyak", "1"], ["--stop-at", "0"]):
+        with pytest.raises(SystemExit):
+            bench.parse(["--out", "x.json", *bad])
+
+
+def test_study_table_gives_first_crossings_per_seed_and_censors_the_rest(benchmark_script,
+                                                                        tmp_path):
+    bench = benchmark_script("learnability")
+    record = {"identity": {"module": "push0", "n_envs": 8, "updates": 40, "batch_size": 256,
+                           "hidden": [128, 128, 128]},
+              "device": "cpu", "flops_per_sample_update": 1.0e6,
+              "env_steps": [1000, 2000, 3000], "sample_updates": [10_000, 20_000, 30_000],
+              "wall_s": [10.0, 20.0, 30.0],
+              "success": [[0.1, 0.6], [0.5, 0.95], [0.7, 0.9]]}
+    path = tmp_path / "w128.json"
+    path.write_text(json.dumps(record))
+    lines = bench.study_table([path]).splitlines()
+    seed0, seed1, mean = lines[-3:]
+    assert seed0.startswith("| 3 x 128, batch 256, 25.6 su/step (w128) | 1.00 | 0 |")
+    assert "| 2e+04 / 2k / 20 | >3e+04 / >3k / >30 |" in seed0  # 0.5 at epoch 2; never 0.9
+    assert "| 1e+04 / 1k / 10 | 2e+04 / 2k / 20 |" in seed1
+    assert "| 2e+04 / 2k / 20 | >3e+04 / >3k / >30 | 3e+04 / 3k / 30, 0.80 |" in mean
