@@ -10,7 +10,7 @@
              run(state, n_epochs), the whole run as one XLA program
   standin    a cheap pure-JAX task with the real env's interface, for fast learner tests
   agents     frozen agent configs and their registry (curious, muvfa-random, ...)
-  example_competence   an agent added from outside the core (README: "Adding an agent")
+  example_competence   an agent added from outside the core (docs/agents.md: "Adding an agent")
 """
 
 # Importing the package registers every shipped agent, so `agents.get(name)` sees them all.

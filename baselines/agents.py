@@ -4,7 +4,7 @@ An agent is everything that distinguishes CURIOUS from its baselines, and nothin
 module selector, whether it self-evaluates, how a minibatch is split over module buffers, how
 goals are laid out for the networks, and its DDPG hyperparameters. The training program
 (`train.make_train`) reads these fields; adding an agent means registering a new `Agent`
-(see `example_competence.py` and the README), never editing the training loop.
+(see `example_competence.py` and docs/agents.md), never editing the training loop.
 """
 
 from __future__ import annotations

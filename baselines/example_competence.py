@@ -1,5 +1,5 @@
-"""A worked example of adding an agent without touching the training loop (README: "Adding an
-agent"): the fourth registered baseline, `inverse-competence`.
+"""A worked example of adding an agent without touching the training loop (docs/agents.md:
+"Adding an agent"): the fourth registered baseline, `inverse-competence`.
 
 It practises what it is worst at: p(M_i) = eps/N + (1 - eps) (1 - C_i) / sum_j (1 - C_j), with
 C_i the competence from the same self-evaluation queues CURIOUS uses (uniform while every

@@ -1,4 +1,4 @@
-"""Scripted-controller success per module at given physics settings (the README's table).
+"""Scripted-controller success per module at given physics settings (the table in docs/tasks.md).
 
     python benchmarks/scripted_settings.py --timestep 0.01 --substeps 4 --iterations 4 \
         --ls-iterations 2 --impratio 0.5 --episodes 128 --seed 7
@@ -42,7 +42,7 @@ def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> di
 
 
 def markdown_table(path: pathlib.Path) -> str:
-    """The README's table: one row per recorded run of this script."""
+    """The table in docs/tasks.md: one row per recorded run of this script."""
     rows = ["| timestep x substeps | solver / line-search iterations | impratio | task options "
             "| starts (seed) | reach | push | pick&place | stack | lifted cube left the grasp "
             "(push, pick&place) |", "|---|---|---|---|---|---|---|---|---|---|"]

@@ -142,7 +142,7 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
         n_eval: override evaluation rollouts per epoch.
         host_devices: with local: CPU devices XLA splits a cell's seeds over (1: one device, as
             every committed result; 2 on 2 cores trains 5 seeds about 1.4x faster, with other
-            float rounding: the same trials, not the same bits, see README "Throughput").
+            float rounding: the same trials, not the same bits, see docs/performance.md).
     """
     from curious_bench import executors, runner, seed_sharding
     from curious_bench import protocol as proto

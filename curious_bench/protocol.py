@@ -39,7 +39,7 @@ STANDIN_TASK = "PointPush-Standin-v1"
 # 1e8 (benchmarks/learnability.py), so a CPU tier can teach Reach-level modules, never Push.
 # Module selection then matters only if the selector sees enough self-evaluations of the module
 # being learned: `tier_summary` reports them per module and epoch next to the sample-updates per
-# env step, for the README's tier table.
+# env step, for the tier table (docs/running.md).
 BUDGETS: dict[str, TrainConfig] = {
     "smoke": TrainConfig(n_envs=2, n_epochs=2, cycles_per_epoch=2, n_updates=2, batch_size=16,
                          buffer_episodes=8, n_eval=4),
@@ -232,7 +232,7 @@ def _protocols() -> dict[str, Protocol]:
         # selection has learned Reach (finding 2). Flat HER selects nothing: quick has it.
         # Seeds: v1 first ran seeds 0-4 (curious's AUC above muvfa-random's in each, p = 0.028,
         # not significant); seeds 5-9 were added after that look (a trial's id does not depend
-        # on the other seeds), so its 10-seed test is a second look (README).
+        # on the other seeds), so its 10-seed test is a second look (docs/results.md).
         "allocation": Protocol("allocation", 1, "module selection on a CPU: Reach among 15 "
                                "distractors, quick's updates with 8x its rollouts (8 "
                                "self-evaluations per module and epoch), 10 seeds",

@@ -35,7 +35,7 @@ class PhysicsSettings:
     """Simulation settings. The defaults are the task ids' current version (`-v2`), the coarsest
     at which the scripted grasp, lift and stack work as well as at the finer `PHYSICS_V1`.
 
-    Measured with the scripted controller (README, "Physics settings";
+    Measured with the scripted controller (docs/tasks.md, "Physics settings";
     `python benchmarks/scripted_settings.py`). At 0.01 s x 4 substeps with the default
     impratio of 1, a lifted cube creeps out of the grasp or is squeezed out in 2-5 % of
     episodes; impratio 0.5 (softer finger-cube contacts, like compliant finger pads) holds it
