@@ -342,13 +342,20 @@ def headline_markdown(headline: Headline, baseline: str = DEFAULT_BASELINE) -> l
                         "`>N` censored (see the notes above).", ""]
 
 
-def to_markdown(rows: list[Row], baseline: str) -> str:
+def to_markdown(rows: list[Row], baseline: str,
+                images: list[tuple[str, str]] = ()) -> str:
+    """The page: notes, one headline table per protocol version, every row, then the figures
+    (`images`: (caption, path relative to the page))."""
     lines = ["# curious_bench leaderboard", "", notes(baseline), ""]
     for headline in headlines(rows):
         lines += headline_markdown(headline, baseline)
     lines += ["## Every row (all protocol versions and budgets)", ""]
     lines += markdown_table(COLUMNS, (_cells(r) for r in rows))
-    return "\n".join(lines) + "\n"
+    if images:
+        lines += ["", "## Figures", ""]
+        for caption, path in images:
+            lines += [f"![{caption}]({path})", "", caption, ""]
+    return "\n".join(lines).rstrip() + "\n"
 
 
 def to_csv(rows: list[Row]) -> str:
@@ -480,7 +487,7 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
     images = _figures(group(trials), out_dir) if with_figures else []
     paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
              "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}
-    paths["md"].write_text(to_markdown(rows, baseline))
+    paths["md"].write_text(to_markdown(rows, baseline, images))
     paths["csv"].write_text(to_csv(rows))
     paths["html"].write_text(to_html(rows, baseline, images))
     paths["records"].write_text(records_csv(trials))

@@ -146,6 +146,7 @@ def test_smoke_end_to_end_leaderboard(smoke_run):
     assert len(figures) == 1 + len(agents.list_agents())  # curves + one per-module run each
     for fig in figures:
         assert f'src="figures/{fig.name}"' in html and fig.stat().st_size > 1000
+        assert f"](figures/{fig.name})" in md  # the markdown page shows them too
     records = (out / "records.csv").read_text().splitlines()
     assert len(records) == 1 + len(agents.list_agents()) * N_SEEDS * SMOKE.train.n_epochs
 

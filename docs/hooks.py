@@ -1,0 +1,23 @@
+"""mkdocs hook: the result pages the generators write under leaderboard/ (leaderboard.md and
+the scaling study's results.md / cost.md, with their figures) become pages of the site at the
+same paths, so the site shows exactly what `curious-bench leaderboard` and `curious-bench
+scaling` wrote from the stores; nothing is copied into docs/."""
+
+from __future__ import annotations
+
+import pathlib
+
+from mkdocs.structure.files import File
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+GENERATED = ("leaderboard/*/leaderboard.md", "leaderboard/scaling/*/*.md",
+             "leaderboard/*/figures/*.png", "leaderboard/scaling/*/*.png")
+
+
+def on_files(files, config):
+    for pattern in GENERATED:
+        for path in sorted(ROOT.glob(pattern)):
+            files.append(File(str(path.relative_to(ROOT)), src_dir=str(ROOT),
+                              dest_dir=config["site_dir"],
+                              use_directory_urls=config["use_directory_urls"]))
+    return files

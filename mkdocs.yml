@@ -1,0 +1,55 @@
+site_name: curious_bench
+site_description: A JAX/Brax/MJX benchmark for intrinsically motivated modular multi-goal RL (CURIOUS)
+docs_dir: docs
+site_dir: site
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+nav:
+  - Home: index.md
+  - Tasks: tasks.md
+  - Agents: agents.md
+  - Running: running.md
+  - Results:
+      - Reading the results: results.md
+      - "quick leaderboard": leaderboard/quick/leaderboard.md
+      - "allocation leaderboard": leaderboard/allocation/leaderboard.md
+      - "Scaling study (reduced): results": leaderboard/scaling/reduced/results.md
+      - "Scaling study (reduced): cost": leaderboard/scaling/reduced/cost.md
+  - Fidelity: fidelity.md
+  - Performance: performance.md
+  - Reproducibility: reproducibility.md
+  - API reference: api.md
+hooks:
+  - docs/hooks.py
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    absolute_links: warn
+    unrecognized_links: warn
+markdown_extensions:
+  - tables
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            members_order: source
+          # tasks/ and baselines/ are installed as curious_bench.tasks / .baselines (a
+          # package-dir mapping griffe cannot follow): read them from the source folders,
+          # as the top-level packages `tasks` and `baselines`.
+          paths: [.]
