@@ -24,7 +24,8 @@ one epoch as a markdown table (the fidelity ablation's).
 Learner knobs for the learner-efficiency study (`--hidden`, `--actor-lr`, `--critic-lr`,
 `--polyak`) change the agent's actor-critic hyperparameters; at their defaults they stay out of
 the identity, so earlier records resume. `--stop-at X` ends the run (it can be resumed with more
-`--epochs`) once the seeds' mean eval success reaches X. The record holds, per epoch,
+`--epochs`) once the seeds' mean eval success has reached X in two epochs in a row (one
+evaluation of 40 goals per seed is noisy; the second shows it held). The record holds, per epoch,
 `env_steps`, `sample_updates` (updates x batch, per seed) and each seed's success, and once
 `flops_per_sample_update` (XLA's count for one compiled update at the run's shapes, over the
 batch). `python benchmarks/learnability.py study RECORD ...` writes the study's table: per
@@ -106,6 +107,12 @@ def table(paths: list[pathlib.Path], epoch: int) -> str:
                     f"{' / '.join(f'{x:.2f}' for x in success)} | {np.mean(success):.2f} | "
                     f"{lifted} |")
     return "\n".join(rows)
+
+
+def reached(record: dict, stop_at: float | None) -> bool:
+    """`--stop-at`: the seeds' mean success at or above `stop_at` in the last two epochs."""
+    means = [np.mean(s) for s in record["success"][-2:]]
+    return stop_at is not None and len(means) == 2 and min(means) >= stop_at
 
 
 def first_reach(values, x, threshold: float) -> float | None:
@@ -199,8 +206,8 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--polyak", type=float, default=_HP.polyak,
                    help="target <- polyak * target + (1 - polyak) * main, once per cycle")
     p.add_argument("--stop-at", type=float, default=None,
-                   help="stop once the seeds' mean eval success reaches this (not part of the "
-                        "identity: rerun with more --epochs to go on)")
+                   help="stop once the seeds' mean eval success reaches this in two epochs in a "
+                        "row (not part of the identity: rerun with more --epochs to go on)")
     p.add_argument("--out", type=pathlib.Path, required=True)
     p.add_argument("--work-dir", type=pathlib.Path, default=None,
                    help="checkpoints (default: results/learnability/<out stem>)")
@@ -320,8 +327,7 @@ def main(argv=None) -> None:
         sys.exit(f"error: {args.out} records a run with other arguments {previous['identity']}"
                  "; use another --out and --work-dir, or the same arguments")
     if previous is not None and previous["env_steps"] and (
-            len(previous["env_steps"]) >= args.epochs or (
-                args.stop_at is not None and np.mean(previous["success"][-1]) >= args.stop_at)):
+            len(previous["env_steps"]) >= args.epochs or reached(previous, args.stop_at)):
         print(f"{args.out} already has {len(previous['env_steps'])} epochs (mean success "
               f"{np.mean(previous['success'][-1]):.2f}): nothing to do", flush=True)
         return
@@ -389,9 +395,9 @@ def main(argv=None) -> None:
         tmp = args.out.with_suffix(".tmp")
         tmp.write_text(json.dumps(record, indent=1) + "\n")
         tmp.replace(args.out)
-        if args.stop_at is not None and np.mean(record["success"][-1]) >= args.stop_at:
-            print(f"stopped: mean success {np.mean(record['success'][-1]):.2f} >= "
-                  f"{args.stop_at} (rerun with more --epochs to go on)", flush=True)
+        if reached(record, args.stop_at):
+            print(f"stopped: mean success >= {args.stop_at} in the last two epochs (rerun "
+                  "with more --epochs to go on)", flush=True)
             break
 
 

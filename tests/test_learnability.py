@@ -91,6 +91,15 @@ def test_learner_knobs_enter_the_identity_only_off_their_defaults(benchmark_scri
             bench.parse(["--out", "x.json", *bad])
 
 
+def test_stop_at_needs_two_epochs_in_a_row(benchmark_script):
+    bench = benchmark_script("learnability")
+    record = {"success": [[0.95, 0.9], [0.8, 0.9], [0.9, 0.95]]}
+    assert not bench.reached(record, 0.9)  # 0.85 then 0.925: one epoch only
+    record["success"].append([1.0, 0.9])
+    assert bench.reached(record, 0.9) and not bench.reached(record, None)
+    assert not bench.reached({"success": [[1.0, 1.0]]}, 0.9)
+
+
 def test_study_table_gives_first_crossings_per_seed_and_censors_the_rest(benchmark_script,
                                                                         tmp_path):
     bench = benchmark_script("learnability")
