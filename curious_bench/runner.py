@@ -14,7 +14,6 @@ in one transaction as it arrives, and then prunes the cell's checkpoints to the 
 from __future__ import annotations
 
 import collections
-import contextlib
 import dataclasses
 import functools
 import os
@@ -370,10 +369,12 @@ def run_cells(cells: Iterable[CellSpec], store: Store, work_dir: str | os.PathLi
     work_dir = os.path.abspath(work_dir)
     fn = functools.partial(run_cell, work_dir=work_dir, chunk_epochs=chunk_epochs)
     results = []
-    # Closed on the way out too (an interrupt, an error): a Ray map cancels what still runs.
-    with contextlib.closing((executor or LocalExecutor()).map(fn, todo)) as arriving:
+    arriving = (executor or LocalExecutor()).map(fn, todo)
+    try:
         for result in arriving:
             results.append(_store_result(result, store, work_dir, console))
+    finally:  # on the way out too (an interrupt, an error): a Ray map cancels what still runs
+        getattr(arriving, "close", lambda: None)()  # a generator has close(); any iterator will do
     return results
 
 
