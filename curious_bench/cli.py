@@ -208,7 +208,9 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
     in the store are skipped; then the tables and figures are (re)written.
 
     Args:
-        study: smoke (stand-in task, tests/CI only), reduced (this CPU) or full (paper budget).
+        study: smoke (stand-in task, tests/CI only), reduced (this CPU), allocation (time to
+            0.9 against 1-16 modules at allocation's budget, 10 seeds, about 4 hours here) or
+            full (paper budget).
         store: the SQLite results store (default: OUT/records.sqlite).
         out: the output directory (default: leaderboard/scaling/<study>/).
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/ (on a cluster: a path

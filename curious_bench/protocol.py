@@ -56,6 +56,13 @@ BUDGETS: dict[str, TrainConfig] = {
     # seed, every episode kept. Sized from `tier_summary` before any run of it.
     "allocation": TrainConfig(n_envs=256, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                               batch_size=256, buffer_episodes=12_800, n_eval=20),
+    # The allocation scaling study v1 (issue 26): allocation v1's totals (640 000 env steps and
+    # 1.54 M sample-updates per seed, the same 2.4 sample-updates per env step) in 40 epochs of
+    # 16 000 env steps instead of 10 of 64 000, so that a time to 0.9 near allocation's median
+    # (352-448k) is resolved to about 4 %. Per env step every module gets the same
+    # self-evaluations as in allocation (2 per epoch at 16 modules).
+    "scaling-allocation": TrainConfig(n_envs=64, n_epochs=40, cycles_per_epoch=5, n_updates=30,
+                                      batch_size=256, buffer_episodes=12_800, n_eval=20),
     # The reduced scaling study v3: quick's budget.
     "scaling-reduced": TrainConfig(n_envs=32, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                                    batch_size=256, buffer_episodes=1_600, n_eval=20),
@@ -205,6 +212,18 @@ def _studies() -> list[Protocol]:
                       tuple(distractor_point(d, "1A") for d in (0, 7, 15))
                       + tuple(achievable_point(n) for n in (1, 4, 10)),
                       COMPARED, tuple(range(5)), BUDGETS["scaling-reduced"]),
+        # Pre-registered before its first cell ran (notes/2026-12-18-scaling-allocation.md):
+        # primary measure Reach's env steps to 0.9 eval success per seed (censored at 640k) at
+        # N = 2, 4, 8, 16; test one-tailed exact Mann-Whitney U, curious earlier than
+        # muvfa-random, at alpha 0.01 / 4 = 0.0025 per point (Bonferroni over the 4 points; at
+        # N = 1 the two agents are the same program, reported, not tested); one look, once all
+        # 10 cells have finished. Secondary: each agent's growth exponent of the median time
+        # in N with a bootstrap CI, the ratio of medians, final success and AUC.
+        scaling_study("allocation", 1, "Reach + 0/1/3/7/15 distractors (1-16 modules) at "
+                      "allocation's budget in 40 short epochs, 10 seeds: time to 0.9 against N, "
+                      "about 4 hours of a 2-core CPU",
+                      tuple(distractor_point(d, "1A") for d in (0, 1, 3, 7, 15)),
+                      COMPARED, tuple(range(10)), BUDGETS["scaling-allocation"]),
         scaling_study("full", 2, "both series to 16 / 13 modules, 10 seeds, paper budget",
                       tuple(distractor_point(d) for d in range(13))
                       + tuple(achievable_point(n) for n in range(1, 14)),
