@@ -16,8 +16,8 @@ run() {  # name hidden batch updates cycles n_envs
 run w128_b512_r102 "128 128 128" 512  80 25  8
 run w128_b1024_r51 "128 128 128" 1024 20 50  8
 run w128_b256_r26  "128 128 128" 256  40 100 8
-run w256_b512_r102 "256 256 256" 512  80 25  8
+run w128_b256_r13  "128 128 128" 256  40 100 16
 run w64_b256_r26   "64 64 64"    256  40 100 8
 run w256_b256_r26  "256 256 256" 256  40 100 8
-run w128_b256_r13  "128 128 128" 256  40 100 16
+run w256_b512_r102 "256 256 256" 512  80 25  8
 python benchmarks/learnability.py study --out "$OUT/README.md" "$OUT"/*.json > /dev/null
