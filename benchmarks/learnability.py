@@ -136,11 +136,26 @@ def _config(ident: dict) -> str:
     return ", ".join(parts)
 
 
+PEAK_RECORD = (pathlib.Path(__file__).resolve().parents[1] / "leaderboard" / "benchmarks"
+               / "learner_peak.json")
+
+
+def _matmul_rate(path: pathlib.Path = PEAK_RECORD) -> str:
+    """The fp32 matmul rate `learner_peak.py` measured, to read wall times against (2-core
+    machines here differ by about 2x)."""
+    if not path.exists():
+        return "No matmul-rate record (`benchmarks/learner_peak.py`) to read the wall times by."
+    r = json.loads(path.read_text())
+    return (f"fp32 matmul at the 3 x 256 learner's shapes, batch {r['args']['batch']}: "
+            f"{r['matmul']['flops_per_s'] / 1e9:.0f} GFLOP/s on {r['device']} "
+            f"({r['date'][:10]}, `{r['command']}`).")
+
+
 def study_table(paths: list[pathlib.Path], command: str = "") -> str:
     """Markdown: per record and seed, the sample-updates, env steps and wall time until its
     eval success first reaches each of THRESHOLDS (and the seeds' mean), censored at the run's
     end; with FLOPs per sample-update, the device and how far each run got."""
-    sci = lambda v: f"{v:.2g}"  # noqa: E731
+    sci = lambda v: f"{v:.3g}"  # noqa: E731
     kilo = lambda v: f"{v / 1000:.0f}k"  # noqa: E731
     secs = lambda v: f"{v:.0f}"  # noqa: E731
     rows = ["| config | MFLOP / sample-update | seed | " + " | ".join(
@@ -175,7 +190,7 @@ def study_table(paths: list[pathlib.Path], command: str = "") -> str:
             "(updates x batch), env steps and wall time (all seeds vmapped in one program, "
             "compile excluded) of its run; `>N`: not reached within the run's N. `mean`: the "
             "seeds' mean success. su/step: sample-updates per env step.", "",
-            "Devices: " + "; ".join(sorted(devices)), ""]
+            "Devices: " + "; ".join(sorted(devices)) + ". " + _matmul_rate(), ""]
     return "\n".join(head + rows) + "\n"
 
 
