@@ -18,7 +18,7 @@ run 2 w128_b1024_r51 "128 128 128" 1024 20 50  8
 run 2 w128_b256_r26  "128 128 128" 256  40 100 8
 run 2 w128_b256_r13  "128 128 128" 256  40 100 16
 run 2 w64_b256_r26   "64 64 64"    256  40 100 8
-run 3 w128_b256_r13  "128 128 128" 256  40 100 16   # the best at 2 seeds, on 3 new seeds
+run 3 w128_b256_r13  "128 128 128" 256  40 100 16   # the best at 2 seeds: its seeds 0-1 again, and seed 2
 run 2 w256_b256_r26  "256 256 256" 256  40 100 8
 run 2 w256_b512_r102 "256 256 256" 512  80 25  8
 python benchmarks/learnability.py study --out "$OUT/README.md" "$OUT"/*.json > /dev/null
