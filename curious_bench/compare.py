@@ -27,11 +27,10 @@ from scipy import stats as sps
 
 from curious_bench import stats
 from curious_bench.errors import UserError
+from curious_bench.store import OLD_COLUMNS  # schemas 1-2's column names
 
 FIELDS = ("env_steps", "eval_success_mean", "eval_success_json", "competence_json", "lp_json",
           "selector_probs_json", "metrics_json")
-OLD_COLUMNS = {"eval_success_mean": "success_mean", "eval_success_json": "success_json",
-               "selector_probs_json": "probs_json"}  # schemas 1-2's names (store.OLD_COLUMNS)
 MARGIN = 0.1
 CONFIDENCE = 0.90  # a 90 % CI inside the band is TOST at alpha 0.05
 
