@@ -58,7 +58,7 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from learner_peak import update_cost  # noqa: E402  (XLA's FLOP count of one update)
 
-from curious_bench import provenance, runtime, tasks  # noqa: E402
+from curious_bench import provenance, runtime, stats, tasks  # noqa: E402
 from curious_bench.baselines import agents  # noqa: E402
 from curious_bench.baselines import checkpoint as ckpt  # noqa: E402
 from curious_bench.baselines import train as tr  # noqa: E402
@@ -115,14 +115,11 @@ def reached(record: dict, stop_at: float | None) -> bool:
     return stop_at is not None and len(means) == 2 and min(means) >= stop_at
 
 
-def first_reach(values, x, threshold: float) -> float | None:
-    """x at the first point where values >= threshold (None: never)."""
-    hits = np.flatnonzero(np.asarray(values) >= threshold)
-    return float(np.asarray(x)[hits[0]]) if hits.size else None
-
-
-def _when(value: float | None, total: float, fmt) -> str:
-    return fmt(value) if value is not None else f">{fmt(total)}"
+def _when(curve, x, threshold: float, fmt) -> str:
+    """x at the first epoch where `curve` reaches `threshold`, '>x[-1]' if never
+    (`stats.time_to_competence`, the leaderboard's rule, on any x axis)."""
+    time = stats.time_to_competence(np.asarray(curve)[:, None], x, threshold)
+    return (">" if time.censored[0] else "") + fmt(float(time.steps[0]))
 
 
 def _config(ident: dict) -> str:
@@ -177,7 +174,7 @@ def study_table(paths: list[pathlib.Path], command: str = "") -> str:
         for label, curve in seeds + [("mean", success.mean(1))]:
             cells = []
             for t in THRESHOLDS:
-                cells.append(" / ".join(_when(first_reach(curve, x, t), x[-1], f) for x, f in
+                cells.append(" / ".join(_when(curve, x, t, f) for x, f in
                                         ((su, sci), (r["env_steps"], kilo), (r["wall_s"], secs))))
             run = (f"{sci(su[-1])} / {kilo(r['env_steps'][-1])} / {secs(r['wall_s'][-1])}, "
                    f"{curve[-1]:.2f}")
