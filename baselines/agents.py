@@ -65,6 +65,49 @@ class Agent:
         return self.learner.build(self.ddpg)
 
 
+@dataclasses.dataclass(frozen=True)
+class LearnerPreset:
+    """The networks and the update budget a protocol declares for every agent it runs.
+
+    `hidden` replaces each agent's actor and critic widths; `batch_size` and
+    `updates_per_episode` (DDPG updates per collected episode) are what the protocol's budget
+    must give, checked when the protocol is built. `original` changes nothing (the SPEC's
+    3 x 256, whatever batch the budget has), so every trial id from before presets existed
+    keeps its value."""
+
+    name: str
+    description: str
+    hidden: tuple[int, ...] | None = None  # None: the agent's own widths
+    batch_size: int | None = None
+    updates_per_episode: float | None = None
+
+    def apply(self, agent: Agent) -> Agent:
+        if self.hidden is None:
+            return agent
+        return dataclasses.replace(agent, ddpg=dataclasses.replace(agent.ddpg,
+                                                                   hidden=self.hidden))
+
+
+_PRESETS: Registry[LearnerPreset] = Registry("learner preset")
+ORIGINAL_LEARNER = _PRESETS.register("original", LearnerPreset(
+    "original", "the SPEC's learner: 3 x 256 hidden units, the budget's batch"))
+# The learner-efficiency study's winner (issue 25; leaderboard/benchmarks/learner_efficiency/,
+# row w128_b256_r13): Push(cube 0) alone to a mean of 0.90 over 3 seeds at 1.33e7 sample-updates
+# per seed, 12.8 sample-updates per env step (40 updates at batch 256 per 16 episodes of 50 steps).
+SMALL_LEARNER = _PRESETS.register("small", LearnerPreset(
+    "small", "3 x 128 hidden units, batch 256, 2.5 updates per episode (12.8 sample-updates per "
+    "env step): Push alone to 0.9 in 1.3e7 sample-updates (learner-efficiency study)",
+    hidden=(128, 128, 128), batch_size=256, updates_per_episode=2.5))
+
+
+def learner_preset(name: str) -> LearnerPreset:
+    return _PRESETS.get(name)
+
+
+def list_learner_presets() -> list[str]:
+    return _PRESETS.names()
+
+
 _AGENTS: Registry[Agent] = Registry("agent")
 SHIPPED: frozenset[str] = frozenset()  # set once the package's own agents are registered
 

@@ -37,7 +37,8 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
     perturbation = None if fault is None else SensorPerturbation(
         fault["module"], fault["after_epochs"], tuple(fault["offset"]))
     cell = CellSpec(meta["task"], meta["agent"], seeds, TrainConfig(**budget), meta["protocol"],
-                    meta["protocol_version"], perturbation)
+                    meta["protocol_version"], perturbation,
+                    config.get("learner_preset", agents.ORIGINAL_LEARNER.name))
     if cell_id(cell) != meta["cell_id"]:
         raise UserError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
                          "registry changed since it ran)")
@@ -55,8 +56,7 @@ def trial_policy(store_path, work_dir, trial: str):
 
 def cell_policy(env, cell: CellSpec, seed: int, work_dir):
     """The noise-free policy of `seed` in `cell`'s latest checkpoint under `work_dir`."""
-    agent = agents.get(cell.agent_name)
-    trainer = train.make_train(env, cell.train, agent, cell.perturbation)
+    trainer = train.make_train(env, cell.train, cell.agent, cell.perturbation)
     directory = pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     like = jax.jit(jax.vmap(trainer.init))(seed_keys(cell.seeds))
     state, _ = checkpoint.restore(directory, like)

@@ -38,7 +38,7 @@ from rich.progress import (
 )
 
 from curious_bench import tasks
-from curious_bench.baselines import agents, train
+from curious_bench.baselines import train
 from curious_bench.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
 from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
@@ -232,7 +232,7 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     if chunk_epochs < 1:
         raise UserError(f"chunk_epochs must be >= 1, got {chunk_epochs}")
     env = tasks.make(cell.task_id)
-    trainer = train.make_train(env, cell.train, agents.get(cell.agent_name), cell.perturbation)
+    trainer = train.make_train(env, cell.train, cell.agent, cell.perturbation)
     cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     start = time.perf_counter()
     programs = _Programs(cell.task_id, trainer, len(cell.seeds), max_devices)

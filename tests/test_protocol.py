@@ -7,13 +7,14 @@ import pytest
 from curious_bench import identity
 from curious_bench import protocol as proto
 from curious_bench.baselines import agents
+from curious_bench.errors import UserError
 
 
 def test_every_protocol_runs_every_user_agent(monkeypatch):
     # A late registration (an agent of the user's own, imported before the run) joins every
     # protocol; monkeypatch unregisters it afterwards. Quick runs the four reference agents
     # (its measured hour) and the user's, allocation the three that select modules and the
-    # user's; the others run every registered agent.
+    # user's, develop the paper's three and the user's; the others run every registered agent.
     extra = dataclasses.replace(agents.get("curious"), name="test-late-agent")
     monkeypatch.setattr(agents._AGENTS, "_items", {**agents._AGENTS._items, extra.name: extra})
     assert "curious-td3" in agents.SHIPPED and extra.name not in agents.SHIPPED
@@ -24,7 +25,8 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
             continue
         assert "test-late-agent" in p.agents
         users = {a for a in agents.list_agents() if a not in agents.SHIPPED}
-        reference = {"quick": proto.QUICK_AGENTS, "allocation": proto.ALLOCATION_AGENTS}
+        reference = {"quick": proto.QUICK_AGENTS, "allocation": proto.ALLOCATION_AGENTS,
+                     "develop": proto.DEVELOP_AGENTS}
         expected = ({*reference[name], *users} if name in reference
                     else set(agents.list_agents()))
         assert set(p.agents) == expected
@@ -201,3 +203,37 @@ def test_changing_an_added_fields_default_cannot_reuse_old_ids():
 
     assert proto._jsonable(Later()) == {"_type": "Later", "b": 0.5}  # a new trial
     assert proto._jsonable(Later(b=0.0)) == {"_type": "Later"}  # the old trials' id
+
+
+def test_a_learner_preset_sets_every_agents_networks_and_only_its_protocols_ids():
+    develop = proto.get_protocol("develop")
+    cell = develop.cells(agents=("curious",))[0]
+    assert cell.agent.ddpg.hidden == (128, 128, 128)
+    assert proto.resolved_config(cell)["learner_preset"] == "small"
+    assert proto.resolved_config(cell)["agent"]["ddpg"]["hidden"] == [128, 128, 128]
+    # the same cell under the original preset: other networks, another id
+    original = dataclasses.replace(cell, learner="original")
+    assert original.agent.ddpg.hidden == (256, 256, 256)
+    assert proto.trial_id(original, 0) != proto.trial_id(cell, 0)
+    assert "learner_preset" not in proto.resolved_config(original)
+
+
+def test_a_protocol_must_give_its_learner_presets_batch_and_updates_per_episode():
+    quick = proto.BUDGETS["quick"]  # batch 256, 120 updates per 32 episodes
+    with pytest.raises(UserError, match="needs 2.5 updates per episode"):
+        proto.Protocol("p", 1, "", (proto.STANDIN_TASK,), ("curious",), (0,), quick,
+                       learner="small")
+    with pytest.raises(UserError, match="needs batch_size 256"):
+        proto.Protocol("p", 1, "", (proto.STANDIN_TASK,), ("curious",), (0,),
+                       dataclasses.replace(proto.BUDGETS["develop"], batch_size=512),
+                       learner="small")
+    with pytest.raises(UserError, match="learner preset 'tiny'"):
+        proto.Protocol("p", 1, "", (proto.STANDIN_TASK,), ("curious",), (0,), quick,
+                       learner="tiny")
+
+
+def test_a_primary_measure_must_name_modules_of_the_protocols_tasks():
+    measure = proto.PrimaryMeasure(("reach", "push7"), 0.9, "curious", "muvfa-random")
+    with pytest.raises(UserError, match=r"\['push7'\]"):
+        proto.Protocol("p", 1, "", (proto.STANDIN_TASK,), ("curious",), (0,),
+                       proto.BUDGETS["smoke"], primary=measure)
