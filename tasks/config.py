@@ -84,3 +84,12 @@ def achievable_task(n_modules: int, n_distractors: int = 0, **kwargs) -> TaskCon
     modules, cubes = mod.achievable_series(n_modules)
     return TaskConfig(n_cubes=cubes, n_distractors=n_distractors,
                       modules=modules + mod.distractor_modules(n_distractors), **kwargs)
+
+
+def push_task(n_push: int, n_distractors: int = 0, **kwargs) -> TaskConfig:
+    """Reach, Push of each of `n_push` cubes, plus `n_distractors` distractor modules: the cube
+    modules a CPU budget can learn (Pick&Place and Stack need far more; docs/results.md)."""
+    modules = ((mod.Module(mod.Kind.REACH),)
+               + tuple(mod.Module(mod.Kind.PUSH, c) for c in range(n_push))
+               + mod.distractor_modules(n_distractors))
+    return TaskConfig(n_cubes=n_push, n_distractors=n_distractors, modules=modules, **kwargs)

@@ -7,7 +7,7 @@ from typing import Callable
 
 from curious_bench.registry import lookup
 
-from .config import TaskConfig, achievable_task, paper_task
+from .config import TaskConfig, achievable_task, paper_task, push_task
 from .fetch_arm import ModularFetchArm
 from .modules import Kind, Module
 from .scene import PHYSICS_V1, PHYSICS_V2
@@ -49,6 +49,9 @@ def _fetch_stems() -> dict[str, Callable[..., TaskConfig]]:
     # up to 16: the CPU tiers' distractor series, where module selection decides what is learned.
     for d in range(1, 16):
         stems[f"1A{d}D"] = lambda d=d, **kw: achievable_task(1, n_distractors=d, **kw)
+    # Series (d): Reach and Push of p cubes, plus d distractor modules; the develop tier's task
+    # is R2P4D (Reach, push0, push1 and 4 distractors: 7 modules, 2 cubes in reach).
+    stems["R2P4D"] = lambda **kw: push_task(2, n_distractors=4, **kw)
     return stems
 
 
@@ -68,7 +71,7 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    # Latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D; then -v1; stand-ins.
+    # Latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D; then -v1; stand-ins.
     return list(TASKS)
 
 

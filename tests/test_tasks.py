@@ -40,8 +40,8 @@ def test_every_version_keeps_its_ids_and_only_the_physics_differs():
     assert scene.PHYSICS_V2 == scene.PhysicsSettings(0.01, 4, 4, 2, impratio=0.5)
     assert registry.PHYSICS_VERSIONS[registry.LATEST_VERSION] == scene.PhysicsSettings()
     assert ids[0] == tasks.fetch_id("4M") and registry.LATEST_VERSION == 2
-    # Every stem at every version: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D.
-    assert len([i for i in ids if i.endswith("-v1") and i.startswith("ModularFetch")]) == 41
+    # Every stem at every version: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D.
+    assert len([i for i in ids if i.endswith("-v1") and i.startswith("ModularFetch")]) == 42
 
 
 def test_impossible_physics_settings_raise_value_error():
