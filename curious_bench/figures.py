@@ -4,6 +4,7 @@
   (Student-t over seeds; with one seed, the Bernoulli CI of its n_eval rollouts).
 - `module_curves`: one run's per-module evaluation success, competence, LP and selection
   probability over epochs, in the style of the appendix's Fig. 2.
+- `developmental`: the same over seeds (their mean), one column per agent, against env steps.
 """
 
 from __future__ import annotations
@@ -74,6 +75,40 @@ def module_curves(trial: Trial, title: str, path: pathlib.Path):
         for label_m, curve in _module_lines(values, names, trial.achievable):
             ax.plot(epochs, curve, label=label_m)
         ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return save_figure(fig, path)
+
+
+DEVELOPMENT_PANELS = (("eval_success", "eval success"), ("lp", "learning progress"),
+                      ("selector_probs", "selection probability"))
+
+
+def developmental(groups: dict[str, list[Trial]], title: str, path: pathlib.Path):
+    """The appendix's Fig. 2 over seeds: per module, the mean over each agent's seeds of eval
+    success, LP and selection probability against env steps; one column per agent."""
+    rows = len(DEVELOPMENT_PANELS)
+    fig, axes = plt.subplots(rows, len(groups), squeeze=False, sharex=True, sharey="row",
+                             figsize=(4.2 * len(groups), 2.6 * rows))
+    for column, (agent, trials) in enumerate(groups.items()):
+        steps = trials[0].epochs["env_steps"]
+        for row, (key, label) in enumerate(DEVELOPMENT_PANELS):
+            ax = axes[row, column]
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(f"{agent} (mean of {len(trials)} seeds)", fontsize=9)
+            if column == 0:
+                ax.set_ylabel(label)
+            if row == len(DEVELOPMENT_PANELS) - 1:
+                ax.set_xlabel("training env steps")
+            runs = [t.epochs.get(key) for t in trials]
+            if any(r is None for r in runs) or not np.isfinite(np.stack(runs)).any():
+                ax.text(0.5, 0.5, "not recorded by this agent", ha="center", va="center",
+                        transform=ax.transAxes, fontsize=9, color="gray")
+                continue
+            mean = np.nanmean(np.stack(runs), axis=0)
+            for name, curve in _module_lines(mean, trials[0].module_names, trials[0].achievable):
+                ax.plot(steps, curve, label=name)
+            ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
     return save_figure(fig, path)
 

@@ -20,14 +20,20 @@ import html
 import json
 import math
 import pathlib
-from collections import defaultdict
+from collections import Counter, defaultdict
 from typing import NamedTuple
 
 import numpy as np
 
 from curious_bench import figures, stats
 from curious_bench.errors import UserError
-from curious_bench.protocol import DEFAULT_BASELINE, budget_digest
+from curious_bench.protocol import (
+    DEFAULT_BASELINE,
+    PrimaryMeasure,
+    budget_digest,
+    get_protocol,
+    list_protocols,
+)
 from curious_bench.store import Store, Trial
 from curious_bench.tables import csv_text, markdown_table
 
@@ -76,6 +82,12 @@ class Row:
     time_p: dict[tuple[str, float], tuple[float, float]] = dataclasses.field(
         default_factory=dict)
     failed_epochs: tuple[int, ...] = ()  # seeds whose training diverged: the epoch of each
+    # The protocol's pre-registered primary measure (`protocol.PrimaryMeasure`), where it has
+    # one: its name, the median over seeds (env steps, censored), and on the measure's agent
+    # row the p of its test (earlier, later than the measure's baseline).
+    primary: str = ""
+    primary_time: tuple[float, bool] = (math.nan, False)
+    primary_p: tuple[float, float] = (math.nan, math.nan)
 
 
 FAILED = "failed"  # the mark of a row whose every seed diverged
@@ -168,6 +180,52 @@ def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str)
                             row.time_p[name, threshold] = stats.time_pvalues(*c, *theirs[name])
 
 
+def registered_primary(protocol: str, version: int) -> PrimaryMeasure | None:
+    """The primary measure of a registered protocol at that version (None for any other)."""
+    if protocol not in list_protocols():
+        return None
+    registered = get_protocol(protocol)
+    return registered.primary if registered.version == version else None
+
+
+def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
+    """Each row's value of its protocol's primary measure, and the test on the agent's row."""
+    for row in rows:
+        key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
+        measure = registered_primary(row.protocol, row.version)
+        if measure is None or key not in groups:
+            continue
+        mine = stats.seeds_time_to_competence(groups[key], measure.modules, measure.threshold)
+        row.primary, row.primary_time = measure.name, stats.median_time(*mine)
+        base = groups.get(key._replace(agent=measure.baseline))
+        if row.agent == measure.agent and base is not None:
+            theirs = stats.seeds_time_to_competence(base, measure.modules, measure.threshold)
+            row.primary_p = stats.time_pvalues(*mine, *theirs)
+
+
+def primary_markdown(rows: list[Row]) -> list[str]:
+    """One sentence per tested primary measure: the two medians, p, and the verdict."""
+    lines = []
+    for row in rows:
+        measure = registered_primary(row.protocol, row.version)
+        if measure is None or not np.isfinite(row.primary_p[0]):
+            continue
+        base = next(r for r in rows if (r.protocol, r.version, r.budget, r.task, r.agent)
+                    == (row.protocol, row.version, row.budget, row.task, measure.baseline))
+        verdict = ("significant" if row.primary_p[0] < measure.alpha else "not significant")
+        lines += [f"- {row.protocol} v{row.version}, {row.task}: **{measure.name}**, "
+                  f"`{row.agent}` {stats.format_time(*row.primary_time)} vs `{base.agent}` "
+                  f"{stats.format_time(*base.primary_time)} (median env steps over "
+                  f"{row.seeds} vs {base.seeds} seeds); one-tailed exact Mann-Whitney p = "
+                  f"{row.primary_p[0]:.2g} that `{row.agent}` is earlier: {verdict} at alpha = "
+                  f"{measure.alpha}."]
+    if lines:
+        lines = ["## Pre-registered primary measures", "",
+                 "Declared with the protocol before its first run, looked at once "
+                 "(`curious_bench/protocol.py`, `notes/`).", "", *lines, ""]
+    return lines
+
+
 def _pvalues(mine: list[float], base: list[float]) -> tuple[float, float]:
     """(p that `mine` is better, p that it is worse), the tests behind the marks."""
     if not (np.isfinite(mine).any() and np.isfinite(base).any()):
@@ -191,6 +249,7 @@ def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE,
     groups, failed_groups = group(trials), group(list(failed))
     rows = [summarize(k, v) for k, v in sorted(groups.items())]
     mark_against(rows, groups, baseline)
+    primary_against(rows, groups)
     rows += [failed_row(k, v) for k, v in failed_groups.items() if k not in groups]
     rows.sort(key=lambda r: Key(r.protocol, r.version, r.budget, r.task, r.agent))
     for row in rows:
@@ -343,12 +402,14 @@ def headline_markdown(headline: Headline, baseline: str = DEFAULT_BASELINE) -> l
 
 
 def to_markdown(rows: list[Row], baseline: str,
-                images: list[tuple[str, str]] = ()) -> str:
-    """The page: notes, one headline table per protocol version, every row, then the figures
-    (`images`: (caption, path relative to the page))."""
-    lines = ["# curious_bench leaderboard", "", notes(baseline), ""]
+                images: list[tuple[str, str]] = (), orders: list[str] = ()) -> str:
+    """The page: notes, the pre-registered primary measures, one headline table per protocol
+    version, the developmental orders (`orders`, from `order_markdown`), every row, then the
+    figures (`images`: (caption, path relative to the page))."""
+    lines = ["# curious_bench leaderboard", "", notes(baseline), ""] + primary_markdown(rows)
     for headline in headlines(rows):
         lines += headline_markdown(headline, baseline)
+    lines += list(orders)
     lines += ["## Every row (all protocol versions and budgets)", ""]
     lines += markdown_table(COLUMNS, (_cells(r) for r in rows))
     if images:
@@ -370,7 +431,8 @@ def to_csv(rows: list[Row]) -> str:
                        for h in stats.COMPETENCE_THRESHOLDS
                        for part in ("", "_censored", "_mark", "_p_earlier", "_p_later")],
                      "env_steps", "cell_wall_time_s", "device", "failed_seeds",
-                     "failed_epochs"])
+                     "failed_epochs", "primary_measure", "primary_median",
+                     "primary_censored", "primary_p_earlier", "primary_p_later"])
 
     def line(r: Row) -> list:
         times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
@@ -380,7 +442,8 @@ def to_csv(rows: list[Row]) -> str:
                 r.final_iqm, *r.final_iqm_ci, r.final_mark, *r.final_p, r.auc, r.auc_ci,
                 r.auc_mark, *r.auc_p,
                 *[r.modules.get(m, "") for m in modules], *times, r.env_steps, r.wall_time,
-                r.device, len(r.failed_epochs), " ".join(map(str, r.failed_epochs))]
+                r.device, len(r.failed_epochs), " ".join(map(str, r.failed_epochs)),
+                r.primary, *(r.primary_time if r.primary else ("", "")), *r.primary_p]
 
     return csv_text(header, map(line, rows))
 
@@ -456,6 +519,10 @@ def _figures(groups: dict[Key, list[Trial]], out_dir: pathlib.Path) -> list[tupl
         name = f"figures/{run_name}_{where.task}_curves.png"
         figures.learning_curves(agents, label, out_dir / name)
         images.append((f"{label}: learning curves", name))
+        if _developing(agents):
+            name = f"figures/{run_name}_{where.task}_development.png"
+            figures.developmental(dict(sorted(agents.items())), label, out_dir / name)
+            images.append((f"{label}: per module, mean over seeds", name))
         for agent, seeds in sorted(agents.items()):
             run = seeds[0]
             name = f"figures/{run_name}_{where.task}_{agent}_seed{run.meta['seed']}_modules.png"
@@ -463,6 +530,40 @@ def _figures(groups: dict[Key, list[Trial]], out_dir: pathlib.Path) -> list[tupl
                                   out_dir / name)
             images.append((f"{label}, {agent}, seed {run.meta['seed']}: per module", name))
     return images
+
+
+def _developing(agents: dict[str, list[Trial]]) -> bool:
+    """A task with two or more achievable modules has a developmental order to show."""
+    first = next(iter(agents.values()))[0]
+    return int(first.achievable.sum()) >= 2
+
+
+def order_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
+    """Per task with several achievable modules and per agent: in how many seeds the modules
+    first reached 0.5 and 0.9 in each order (SPEC finding 1: the developmental order)."""
+    by_task: dict[Key, dict[str, list[Trial]]] = defaultdict(dict)
+    for key, members in groups.items():
+        by_task[key._replace(agent="")][key.agent] = members
+    lines = []
+    for where, agents in sorted(by_task.items()):
+        if not _developing(agents):
+            continue
+        lines += [f"### {where.task} ({where.protocol} v{where.version}, budget {where.budget})",
+                  ""]
+        header = ["agent", *(f"order to {h}" for h in stats.COMPETENCE_THRESHOLDS)]
+        cells = []
+        for agent, trials in sorted(agents.items()):
+            cells.append([agent, *("<br>".join(
+                f"{order} ({n})" for order, n in Counter(
+                    stats.passing_order(t, h) for t in trials).most_common())
+                for h in stats.COMPETENCE_THRESHOLDS)])
+        lines += markdown_table(header, cells) + [""]
+    if lines:
+        lines = ["## Developmental order", "",
+                 "The order in which the achievable modules' eval success first reached each "
+                 "level, and in how many seeds (`<` earlier, `=` the same epoch; a module that "
+                 "never did is left out, `none`: none did).", "", *lines]
+    return lines
 
 
 def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_OUT,
@@ -487,7 +588,7 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
     images = _figures(group(trials), out_dir) if with_figures else []
     paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
              "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}
-    paths["md"].write_text(to_markdown(rows, baseline, images))
+    paths["md"].write_text(to_markdown(rows, baseline, images, order_markdown(group(trials))))
     paths["csv"].write_text(to_csv(rows))
     paths["html"].write_text(to_html(rows, baseline, images))
     paths["records"].write_text(records_csv(trials))

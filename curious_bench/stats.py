@@ -209,21 +209,42 @@ def time_to_competence(success, env_steps, threshold: float) -> Censored:
     return Censored(steps, ~hit & np.isfinite(steps))
 
 
-def seeds_time_to_competence(trials, module: str, threshold: float) -> Censored:
+def seeds_time_to_competence(trials, module: str | tuple[str, ...],
+                             threshold: float) -> Censored:
     """Per trial (seed): env steps until `module`'s eval success first reached `threshold`,
-    censored at its budget; NaN for a trial whose task has no such module. `trials` are
-    `store.Trial`s (anything with `module_names` and `epochs["eval_success"]`, `["env_steps"]`)."""
+    censored at its budget; NaN for a trial whose task has no such module. A tuple of modules
+    means the mean of their eval successes, epoch by epoch. `trials` are `store.Trial`s
+    (anything with `module_names` and `epochs["eval_success"]`, `["env_steps"]`)."""
+    group = (module,) if isinstance(module, str) else tuple(module)
     steps, censored = [], []
     for t in trials:
-        if module not in t.module_names:
+        if not set(group) <= set(t.module_names):
             steps.append(np.nan)
             censored.append(False)
             continue
-        m = t.module_names.index(module)
-        c = time_to_competence(t.epochs["eval_success"][:, [m]], t.epochs["env_steps"], threshold)
+        columns = [t.module_names.index(m) for m in group]
+        curve = t.epochs["eval_success"][:, columns].mean(axis=1, keepdims=True)
+        c = time_to_competence(curve, t.epochs["env_steps"], threshold)
         steps.append(float(c.steps[0]))
         censored.append(bool(c.censored[0]))
     return Censored(np.asarray(steps), np.asarray(censored))
+
+
+def passing_order(trial, threshold: float) -> str:
+    """The order in which a trial's achievable modules first reached `threshold`: 'reach <
+    push0 = push1' (`=`: in the same epoch); modules that never did are left out ('none')."""
+    names = [n for n, a in zip(trial.module_names, trial.achievable) if a]
+    columns = [trial.module_names.index(n) for n in names]
+    c = time_to_competence(trial.epochs["eval_success"][:, columns], trial.epochs["env_steps"],
+                           threshold)
+    reached = sorted(((s, n) for s, n, cens in zip(c.steps, names, c.censored)
+                      if np.isfinite(s) and not cens), key=lambda x: x[0])  # ties: task order
+    if not reached:
+        return "none"
+    text = reached[0][1]
+    for (before, _), (step, name) in zip(reached, reached[1:]):
+        text += (" = " if step == before else " < ") + name
+    return text
 
 
 def censored_ranks(steps, censored) -> np.ndarray:

@@ -193,3 +193,53 @@ def test_row_numbers_known_answer(store):
     assert row.auc == pytest.approx(0.75 * 0.5)
     assert row.final_iqm == pytest.approx(0.5)  # trim 25 % of 3 values: none cut, mean
     assert row.auc_ci == pytest.approx(0.75 * row.final_ci, rel=1e-5)
+
+
+def test_a_pre_registered_primary_measure_known_answer(store, tmp_path, monkeypatch):
+    # The mean of reach and push0: curious's 0.8 then 1.0 reaches 0.9 at 200 steps; the
+    # baseline's 0.5 then 0.6 never does (censored at 200): 5 vs 5 seeds fully separated.
+    measure = proto.PrimaryMeasure(("reach", "push0"), 0.9, "curious", "muvfa-random")
+    monkeypatch.setattr(lb, "registered_primary", lambda name, version: measure)
+    for seed in range(5):
+        _trial(store, "curious", seed, 0.9, curve=[(0.9, 0.7), (1.0, 1.0)])
+        _trial(store, "muvfa-random", seed, 0.6, curve=[(0.9, 0.1), (1.0, 0.2)])
+    rows = {r.agent: r for r in lb.build_rows(store.trials())}
+    assert rows["curious"].primary == "t90(mean of reach, push0)"
+    assert rows["curious"].primary_time == (200.0, False)
+    assert rows["muvfa-random"].primary_time == (200.0, True)
+    assert rows["curious"].primary_p == pytest.approx((1 / 252, 1.0))
+    assert np.isnan(rows["muvfa-random"].primary_p).all()  # the baseline is not tested
+    md = lb.to_markdown(list(rows.values()), lb.DEFAULT_BASELINE)
+    assert ("**t90(mean of reach, push0)**, `curious` 200 vs `muvfa-random` >200" in md
+            and "p = 0.004 that `curious` is earlier: significant at alpha = 0.01" in md)
+    paths = lb.write(store.path, tmp_path / "board", with_figures=False)
+    csv_rows = {r["agent"]: r for r in csv.DictReader(io.StringIO(paths["csv"].read_text()))}
+    assert float(csv_rows["curious"]["primary_p_earlier"]) == pytest.approx(1 / 252)
+    assert csv_rows["muvfa-random"]["primary_censored"] == "True"
+
+
+def test_rows_of_a_protocol_without_a_primary_measure_have_none(store):
+    for seed in range(2):
+        _trial(store, "curious", seed, 0.5)
+    (row,) = lb.build_rows(store.trials())
+    assert row.primary == "" and lb.primary_markdown([row]) == []
+
+
+def test_developmental_order_counts_each_seeds_order(store, tmp_path):
+    # seeds 0-2: reach reaches 0.5 in epoch 1, push0 in epoch 2; seed 3: both in epoch 2;
+    # seed 4: only reach. To 0.9: reach in epoch 2 for seeds 0-3, nothing for seed 4.
+    curves = 3 * [[(0.6, 0.1), (0.9, 0.5)]] + [[(0.1, 0.1), (0.9, 0.6)], [(0.6, 0.1), (0.7, 0.2)]]
+    for seed, curve in enumerate(curves):
+        _trial(store, "curious", seed, 0.5, curve=curve)
+    trials = store.trials()
+    assert [stats.passing_order(t, 0.5) for t in trials] == (
+        3 * ["reach < push0"] + ["reach = push0", "reach"])
+    lines = lb.order_markdown(lb.group(trials))
+    assert lines[0] == "## Developmental order"
+    row = next(line for line in lines if line.startswith("| curious"))
+    assert row == ("| curious | reach < push0 (3)<br>reach = push0 (1)<br>reach (1) | "
+                   "reach (4)<br>none (1) |")
+    paths = lb.write(store.path, tmp_path / "board")
+    md = paths["md"].read_text()
+    assert "## Developmental order" in md and "_development.png" in md
+    assert (tmp_path / "board" / "figures").glob("*_development.png")
