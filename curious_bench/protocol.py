@@ -63,6 +63,13 @@ BUDGETS: dict[str, TrainConfig] = {
     # self-evaluations as in allocation (2 per epoch at 16 modules).
     "scaling-allocation": TrainConfig(n_envs=64, n_epochs=40, cycles_per_epoch=5, n_updates=30,
                                       batch_size=256, buffer_episodes=12_800, n_eval=20),
+    # develop v1 (issue 25): the `small` learner preset (3 x 128, batch 256, 40 updates per 16
+    # episodes: 12.8 sample-updates per env step) on R2P4D, 1.6 M env steps and 2.05e7
+    # sample-updates per seed in 40 epochs of 40 000 env steps (a time to 0.5 near 1 M is known
+    # to 4 %). Measured on 2 cores: 430 us per seed and env step with 4 seeds vmapped, 490 with
+    # 2, so seeds 0-3, 4-7 and 8-9 take about 1.97 h per agent (notes/2026-12-18-develop.md).
+    "develop": TrainConfig(n_envs=16, n_epochs=40, cycles_per_epoch=50, n_updates=40,
+                           batch_size=256, buffer_episodes=20_000, n_eval=60),
     # The reduced scaling study v3: quick's budget.
     "scaling-reduced": TrainConfig(n_envs=32, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                                    batch_size=256, buffer_episodes=1_600, n_eval=20),
@@ -128,6 +135,25 @@ def replay_bytes(train: TrainConfig, task_id: str) -> int:
 
 
 @dataclasses.dataclass(frozen=True)
+class PrimaryMeasure:
+    """A protocol's pre-registered comparison: per seed, the env steps until the mean eval
+    success of `modules` first reaches `threshold` (censored at the budget); `agent` earlier
+    than `baseline` by the one-tailed exact Mann-Whitney U test (`stats.time_pvalues`: a
+    censored time is later than every observed one), significant at p < `alpha`, looked at
+    once. The leaderboard reports it on the rows of its protocol and version."""
+
+    modules: tuple[str, ...]
+    threshold: float
+    agent: str
+    baseline: str
+    alpha: float = 0.01
+
+    @property
+    def name(self) -> str:
+        return f"t{round(100 * self.threshold)}(mean of {', '.join(self.modules)})"
+
+
+@dataclasses.dataclass(frozen=True)
 class Protocol:
     name: str
     version: int
@@ -143,10 +169,22 @@ class Protocol:
     points: tuple[Point, ...] = ()
     competence_module: str = "reach"
     baseline: str = DEFAULT_BASELINE
+    # The learner preset every agent runs with (`agents.LearnerPreset`): `original` changes
+    # nothing; another one sets the networks, and its batch and updates per episode must be
+    # the budget's.
+    learner: str = agent_registry.ORIGINAL_LEARNER.name
+    primary: PrimaryMeasure | None = None  # the pre-registered comparison, if it has one
 
     def __post_init__(self):
         if self.points:  # a study's tasks are its points' (a task in both series runs once)
             object.__setattr__(self, "tasks", tuple(dict.fromkeys(p.task_id for p in self.points)))
+        check_learner_budget(agent_registry.learner_preset(self.learner), self.train, self.name)
+        if self.primary is not None:
+            for task in self.tasks:
+                missing = set(self.primary.modules) - set(tasks.task_config(task).module_names)
+                if missing:
+                    raise UserError(f"protocol {self.name!r}: its primary measure names modules "
+                                     f"{sorted(missing)} that {task} does not have")
 
     @property
     def study(self) -> str | None:
@@ -163,8 +201,20 @@ class Protocol:
         train = dataclasses.replace(self.train, **budget) if budget else self.train
         name = custom_name(self, train) if budget else self.name
         seeds = self.seeds if seeds is None else tuple(seeds)
-        return [CellSpec(t, a, seeds, train, name, self.version, self.perturbation)
+        return [CellSpec(t, a, seeds, train, name, self.version, self.perturbation, self.learner)
                 for t in (tasks or self.tasks) for a in (agents or self.agents)]
+
+
+def check_learner_budget(preset, train: TrainConfig, protocol: str) -> None:
+    """A protocol that declares a preset gives its batch and its updates per episode."""
+    if preset.batch_size is not None and train.batch_size != preset.batch_size:
+        raise UserError(f"protocol {protocol!r}: learner preset {preset.name!r} needs batch_size "
+                         f"{preset.batch_size}, the budget has {train.batch_size}")
+    per_episode = train.n_updates / train.n_envs
+    if preset.updates_per_episode is not None and per_episode != preset.updates_per_episode:
+        raise UserError(f"protocol {protocol!r}: learner preset {preset.name!r} needs "
+                         f"{preset.updates_per_episode} updates per episode, the budget has "
+                         f"{train.n_updates} per {train.n_envs} episodes ({per_episode:g})")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,13 +228,21 @@ class CellSpec:
     protocol: str
     protocol_version: int = 1
     perturbation: SensorPerturbation | None = None
+    learner: str = agent_registry.ORIGINAL_LEARNER.name  # the protocol's learner preset
 
     def __post_init__(self):
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
         validate_cell(self)
 
+    @property
+    def agent(self) -> agent_registry.Agent:
+        """The registered agent under the cell's learner preset: what the cell trains."""
+        return agent_registry.learner_preset(self.learner).apply(
+            agent_registry.get(self.agent_name))
+
 
 QUICK_AGENTS = ("curious", "muvfa-random", "her-flat", "inverse-competence")
+DEVELOP_AGENTS = ("curious", "muvfa-random", "her-flat")
 ALLOCATION_AGENTS = ("curious", "muvfa-random", "inverse-competence")  # the selecting ones
 
 
@@ -257,6 +315,20 @@ def _protocols() -> dict[str, Protocol]:
                                "self-evaluations per module and epoch), 10 seeds",
                                (tasks.fetch_id("1A15D"),), allocation_agents, tuple(range(10)),
                                BUDGETS["allocation"]),
+        # Cube modules on a CPU (issue 25): Reach, Push of 2 cubes and 4 distractor modules with
+        # the small learner preset. Pre-registered before its first cell ran
+        # (notes/2026-12-18-develop.md): primary measure the env steps until the mean eval
+        # success of push0 and push1 first reaches 0.5, per seed, censored at the budget;
+        # curious earlier than muvfa-random by the one-tailed exact Mann-Whitney U test at
+        # alpha 0.01; one look, once all 10 seeds of both agents have finished.
+        "develop": Protocol("develop", 1, "cube modules on a CPU: Reach, Push of 2 cubes and 4 "
+                            "distractors with the small learner, 10 seeds, about 2 hours of a "
+                            "2-core CPU per agent",
+                            (tasks.fetch_id("R2P4D"),), DEVELOP_AGENTS + users,
+                            tuple(range(10)), BUDGETS["develop"], chunk_epochs=2,
+                            learner=agent_registry.SMALL_LEARNER.name,
+                            primary=PrimaryMeasure(("push0", "push1"), 0.5, "curious",
+                                                   "muvfa-random", alpha=0.01)),
         "paper": Protocol("paper", 3, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,
                           tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
@@ -284,6 +356,7 @@ def validate_cell(cell: CellSpec) -> None:
     """Clear one-line errors for what would otherwise fail deep inside a compile."""
     tasks.task_config(cell.task_id)  # a UserError naming the registered tasks
     agent_registry.get(cell.agent_name)  # raises ValueError naming the registered agents
+    agent_registry.learner_preset(cell.learner)  # likewise for the learner presets
     if not cell.seeds:
         raise UserError("a cell needs at least one seed (got zero seeds)")
     if len(set(cell.seeds)) != len(cell.seeds):
@@ -330,12 +403,14 @@ def resolved_config(cell: CellSpec, seed: int | None = None) -> dict:
     """Everything a trial's result depends on, JSON-ready (stored with every trial)."""
     out = {
         "task": {"id": cell.task_id, "config": _jsonable(tasks.task_config(cell.task_id))},
-        "agent": _jsonable(agent_registry.get(cell.agent_name).to_dict()),
+        "agent": _jsonable(cell.agent.to_dict()),
         "train": _jsonable(cell.train),
         "protocol": {"name": cell.protocol, "version": cell.protocol_version},
     }
     if cell.perturbation is not None:  # only when set: unperturbed trials keep their ids
         out["perturbation"] = _jsonable(cell.perturbation)
+    if cell.learner != agent_registry.ORIGINAL_LEARNER.name:  # likewise
+        out["learner_preset"] = cell.learner
     if seed is not None:
         out["seed"] = int(seed)
     return out
