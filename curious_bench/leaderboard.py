@@ -69,8 +69,12 @@ class Row:
     env_steps: int
     wall_time: float  # the cell's wall time (all its seeds, compile included), mean over cells
     device: str
-    # Time to competence per (module, threshold): (median env steps over seeds, censored, mark).
+    # Time to competence per (module, threshold): (median env steps over seeds, censored, mark),
+    # and the interquartile range over seeds (a censored seed counted at its budget, so a
+    # quartile at the budget is only a lower bound).
     times: dict[tuple[str, float], tuple[float, bool, str]] = dataclasses.field(
+        default_factory=dict)
+    time_quartiles: dict[tuple[str, float], tuple[float, float]] = dataclasses.field(
         default_factory=dict)
     final_mark: str = ""
     auc_mark: str = ""
@@ -142,10 +146,12 @@ def summarize(key: Key, trials: list[Trial]) -> Row:
     per_module = np.nanmean(np.stack([t.epochs["eval_success"][-1, achievable] for t in trials]),
                             axis=0)  # a module a seed never evaluated does not count as NaN
     modules = {names[m]: float(v) for m, v in zip(achievable, per_module)}
-    times = {(name, threshold): (*stats.median_time(*c), "")
-             for threshold in stats.COMPETENCE_THRESHOLDS
-             for name, c in competence_times(trials, threshold).items()}
+    measured = {(name, threshold): c for threshold in stats.COMPETENCE_THRESHOLDS
+                for name, c in competence_times(trials, threshold).items()}
+    times = {k: (*stats.median_time(*c), "") for k, c in measured.items()}
+    quartiles = {k: stats.quartiles(c.steps) for k, c in measured.items()}
     return Row(*key, seeds=len(trials), final=float(np.mean(finals)), times=times,
+               time_quartiles=quartiles,
                final_ci=float(stats.seed_ci(finals)[1]), final_iqm=stats.iqm(finals),
                final_iqm_ci=stats.iqm_ci(finals), auc=float(np.mean(aucs)),
                auc_ci=float(stats.seed_ci(aucs)[1]), modules=modules,

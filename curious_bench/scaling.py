@@ -25,12 +25,19 @@ peak memory) and their figures.
 
 from __future__ import annotations
 
+import json
 import pathlib
 
 import numpy as np
 
-from curious_bench import stats
-from curious_bench.protocol import Protocol, get_protocol, list_protocols
+from curious_bench import leaderboard, stats
+from curious_bench.protocol import (
+    Protocol,
+    budget_digest,
+    get_protocol,
+    list_protocols,
+    tier_summary,
+)
 from curious_bench.registry import lookup
 from curious_bench.store import Store, Trial
 from curious_bench.tables import csv_text, markdown_table
@@ -59,80 +66,109 @@ def run(study: Protocol, store: Store, work_dir: str, executor=None, **kwargs):
 
 
 # -- aggregation: the store's trials -> table rows (pure) ---------------------------------------
-def group_trials(study: Protocol, trials: list[Trial]) -> dict[tuple[str, str], list[Trial]]:
-    """(task, agent) -> its finished seeds' trials, for this study's cells only."""
+# The statistics are the leaderboard's (`leaderboard.build_rows`: one group per protocol
+# version, budget, task and agent, a repeated seed refused, the same tests and p columns); a
+# scaling row is a leaderboard row placed on its series point.
+def study_trials(study: Protocol, trials: list[Trial]) -> list[Trial]:
+    """The trials of this study's cells: its version, budget, seeds, tasks and agents."""
     wanted = {(c.task_id, c.agent_name) for c in study.cells()}
+    budget = budget_digest(study.train)
+    return [t for t in trials
+            if (t.meta["task"], t.meta["agent"]) in wanted and int(t.meta["seed"]) in study.seeds
+            and int(t.meta["protocol_version"]) == study.version
+            and budget_digest(json.loads(t.meta["config_json"])["train"]) == budget]
+
+
+def group_trials(study: Protocol, trials: list[Trial]) -> dict[tuple[str, str], list[Trial]]:
+    """(task, agent) -> its trials, for this study's cells only."""
     groups: dict[tuple[str, str], list[Trial]] = {}
-    for t in trials:
-        key = (t.meta["task"], t.meta["agent"])
-        if (key in wanted and int(t.meta["seed"]) in study.seeds
-                and int(t.meta["protocol_version"]) == study.version):
-            groups.setdefault(key, []).append(t)
+    for t in study_trials(study, trials):
+        groups.setdefault((t.meta["task"], t.meta["agent"]), []).append(t)
     return groups
 
 
-def final_and_auc(trials: list[Trial]) -> tuple[np.ndarray, np.ndarray]:
-    """Per seed: the last epoch's achievable success and the AUC of its curve over env steps
-    (as the leaderboard computes it)."""
-    return (np.asarray([t.epochs["eval_success_mean"][-1] for t in trials]),
-            np.asarray([stats.auc(t.epochs["eval_success_mean"], t.epochs["env_steps"])
-                        for t in trials]))
+def _mark(mark: str) -> str:
+    return "" if mark == "baseline" else mark  # the tables leave the baseline's cells blank
 
 
-def _time_entry(mine: stats.Censored, base: stats.Censored | None, is_base: bool) -> dict:
-    median, censored = stats.median_time(*mine)
-    finite = mine.steps[np.isfinite(mine.steps)]  # a censored seed counts at its budget
-    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (np.nan, np.nan)
-    return dict(median=median, censored=censored, lo=lo, hi=hi,
-                mark="" if is_base else stats.time_mark(mine, base))
-
-
-def _failed_row(point, agent: str, n_failed: int) -> dict:
-    """A (point, agent) whose every seed diverged: no statistics, only that it failed."""
-    nan, mark = float("nan"), "failed"
-    times = {f"t{h}{k}": v for h in (50, 90) for k, v in
-             (("", nan), ("_censored", False), ("_lo", nan), ("_hi", nan), ("_mark", mark))}
-    return dict(series=point.series, n_modules=point.n_modules, task=point.task_id, agent=agent,
-                seeds=0, failed=n_failed, final=nan, final_ci=nan, final_mark=mark, auc=nan,
-                auc_ci=nan, auc_mark=mark, **times)
+def _scaling_row(point, row: leaderboard.Row, module: str) -> dict:
+    out = dict(series=point.series, n_modules=point.n_modules, task=point.task_id,
+               agent=row.agent, seeds=row.seeds, failed=len(row.failed_epochs),
+               final=row.final, final_ci=row.final_ci, final_mark=_mark(row.final_mark),
+               final_p_better=row.final_p[0], final_p_worse=row.final_p[1], auc=row.auc,
+               auc_ci=row.auc_ci, auc_mark=_mark(row.auc_mark), auc_p_better=row.auc_p[0],
+               auc_p_worse=row.auc_p[1])
+    nan = float("nan")
+    for h in stats.COMPETENCE_THRESHOLDS:
+        median, censored, mark = row.times.get((module, h), (nan, False, ""))
+        if row.seeds == 0:
+            mark = leaderboard.FAILED
+        q25, q75 = row.time_quartiles.get((module, h), (nan, nan))
+        early, late = row.time_p.get((module, h), (nan, nan))
+        name = f"t{round(100 * h)}"
+        out.update({name: median, f"{name}_censored": censored, f"{name}_q25": q25,
+                    f"{name}_q75": q75, f"{name}_mark": _mark(mark),
+                    f"{name}_p_earlier": early, f"{name}_p_later": late})
+    return out
 
 
 def result_rows(study: Protocol, trials: list[Trial], failed: list[Trial] = ()) -> list[dict]:
-    """One row per (series point, agent): final success and AUC with 95 % CIs and marks, over
-    the finished seeds; `failed` counts the seeds whose training diverged (stored as failed)."""
-    groups, rows = group_trials(study, trials), []
-    failed_groups = group_trials(study, list(failed))
-    for p in study.points:
-        base = groups.get((p.task_id, study.baseline))
-        base_final, base_auc = final_and_auc(base) if base else (None, None)
-        module = study.competence_module
-        times = stats.seeds_time_to_competence
-        base_times = ({h: times(base, module, h) for h in stats.COMPETENCE_THRESHOLDS}
-                      if base else {})
+    """One row per (series point, agent): final success and AUC with 95 % CIs, the study's
+    module's times to 0.5 and 0.9 (median and quartiles over seeds), marks and p against the
+    baseline, over the finished seeds; `failed` counts the seeds whose training diverged."""
+    rows = leaderboard.build_rows(study_trials(study, trials), study.baseline,
+                                  study_trials(study, list(failed)))
+    by_cell = {(r.task, r.agent): r for r in rows}
+    return [_scaling_row(p, by_cell[p.task_id, agent], study.competence_module)
+            for p in study.points for agent in study.agents if (p.task_id, agent) in by_cell]
+
+
+def growth_exponents(study: Protocol, trials: list[Trial], threshold: float = 0.9,
+                     n_resamples: int = 10_000, seed: int = 0) -> list[dict]:
+    """Per series and agent: the least-squares slope of log(median time to `threshold`) on
+    log N over the series' points (time grows as N^slope), with a 95 % percentile-bootstrap CI
+    (seeds resampled with replacement within each point, `scipy.stats.bootstrap`). A censored
+    seed counts at its budget, so where a median is censored the slope is a bound (`censored`)."""
+    from scipy.stats import bootstrap
+
+    groups, out = group_trials(study, trials), []
+    module = study.competence_module
+    for series in dict.fromkeys(p.series for p in study.points):
+        points = [p for p in study.points if p.series == series]
         for agent in study.agents:
-            n_failed = len(failed_groups.get((p.task_id, agent), []))
-            if (p.task_id, agent) not in groups:
-                if n_failed:
-                    rows.append(_failed_row(p, agent, n_failed))
+            cells = [(p.n_modules, groups.get((p.task_id, agent))) for p in points]
+            cells = [(n, ts) for n, ts in cells if ts]
+            if len(cells) < 2:
                 continue
-            final, area = final_and_auc(groups[(p.task_id, agent)])
-            is_base = agent == study.baseline
-            (fm, fh), (am, ah) = stats.seed_ci(final), stats.seed_ci(area)
-            row = dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
-                       seeds=final.size, failed=n_failed, final=float(fm),
-                       final_ci=float(fh),
-                       final_mark="" if is_base else stats.mark(final, base_final),
-                       auc=float(am), auc_ci=float(ah),
-                       auc_mark="" if is_base else stats.mark(area, base_auc))
-            for h in stats.COMPETENCE_THRESHOLDS:
-                entry = _time_entry(times(groups[(p.task_id, agent)], module, h),
-                                    base_times.get(h), is_base)
-                row.update({f"t{round(100 * h)}{k if k == '' else '_' + k}": v
-                            for k, v in (("", entry["median"]), ("censored", entry["censored"]),
-                                         ("lo", entry["lo"]), ("hi", entry["hi"]),
-                                         ("mark", entry["mark"]))})
-            rows.append(row)
-    return rows
+            times = [stats.seeds_time_to_competence(ts, module, threshold) for _, ts in cells]
+            log_n = np.log([n for n, _ in cells])
+
+            def slope(*samples, axis=-1):
+                medians = np.log(np.stack([np.median(x, axis=axis) for x in samples], -1))
+                centred = log_n - log_n.mean()
+                return ((medians - medians.mean(-1, keepdims=True)) @ centred
+                        / (centred @ centred))
+
+            samples = [c.steps for c in times]
+            ci = bootstrap(samples, slope, n_resamples=n_resamples, method="percentile",
+                           random_state=seed).confidence_interval
+            out.append(dict(series=series, agent=agent, points=len(cells),
+                            exponent=float(slope(*samples)), lo=float(ci.low),
+                            hi=float(ci.high),
+                            censored=any(stats.median_time(*c)[1] for c in times)))
+    return out
+
+
+def growth_markdown(study: Protocol, rows: list[dict], threshold: float = 0.9) -> str:
+    header = ["series", "agent", "points", f"exponent of {study.competence_module}'s time to "
+              f"{threshold} in N", "95 % bootstrap CI"]
+    body = "\n".join(markdown_table(header, (
+        [r["series"], r["agent"], r["points"],
+         f"{r['exponent']:.2f}" + (" (a bound: a censored median)" if r["censored"] else ""),
+         f"[{r['lo']:.2f}, {r['hi']:.2f}]"] for r in rows))) + "\n"
+    return body + ("\nTime to competence grows as N^exponent: the least-squares slope of "
+                   "log(median time) on log N over the series' points; CI from 10 000 "
+                   "bootstrap resamples of the seeds within each point.\n")
 
 
 def steps_per_second(trials: list[Trial]) -> float:
@@ -154,6 +190,7 @@ def steps_per_second(trials: list[Trial]) -> float:
 def cost_rows(study: Protocol, trials: list[Trial]) -> list[dict]:
     """One row per (series point, agent): cost of the cell (its seeds share one program)."""
     groups, rows = group_trials(study, trials), []
+    sample_updates = tier_summary(study.train, 1)["sample_updates"]  # per seed, any task
     for p in study.points:
         for agent in study.agents:
             cell = groups.get((p.task_id, agent))
@@ -162,7 +199,9 @@ def cost_rows(study: Protocol, trials: list[Trial]) -> list[dict]:
             meta = cell[0].meta  # wall/compile time, steps and memory are the cell's
             memory = meta["peak_memory"]
             rows.append(dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
-                             seeds=len(cell), env_steps_per_s=steps_per_second(cell),
+                             seeds=len(cell), env_steps=int(meta["env_steps"] or 0),
+                             sample_updates=sample_updates,
+                             env_steps_per_s=steps_per_second(cell),
                              compile_s=float(meta["compile_time"]),
                              wall_s=float(meta["wall_time"]),
                              peak_memory_mib=float("nan") if memory is None else memory / 2**20,
@@ -180,10 +219,14 @@ def tables(study: Protocol, store: Store) -> tuple[list[dict], list[dict]]:
 
 # -- outputs: Markdown + CSV tables, figures ----------------------------------------------------
 RESULT_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "failed", "final", "final_ci",
-                  "final_mark", "auc", "auc_ci", "auc_mark", "t50", "t50_censored", "t50_lo",
-                  "t50_hi", "t50_mark", "t90", "t90_censored", "t90_lo", "t90_hi", "t90_mark")
-COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps_per_s", "compile_s",
-                "wall_s", "peak_memory_mib", "device")
+                  "final_mark", "final_p_better", "final_p_worse", "auc", "auc_ci", "auc_mark",
+                  "auc_p_better", "auc_p_worse",
+                  *(f"t{h}{part}" for h in (50, 90)
+                    for part in ("", "_censored", "_q25", "_q75", "_mark", "_p_earlier",
+                                 "_p_later")))
+GROWTH_COLUMNS = ("series", "agent", "points", "exponent", "lo", "hi", "censored")
+COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps", "sample_updates",
+                "env_steps_per_s", "compile_s", "wall_s", "peak_memory_mib", "device")
 
 
 def _fmt(value) -> str:
@@ -234,11 +277,13 @@ def results_markdown(study: Protocol, rows: list[dict]) -> str:
 
 
 def cost_markdown(rows: list[dict]) -> str:
-    header = ["series", "modules", "task", "agent", "seeds", "env steps/s", "compile s", "wall s",
+    header = ["series", "modules", "task", "agent", "seeds", "env steps per seed",
+              "sample-updates per seed", "env steps/s", "compile s", "wall s",
               "peak memory so far MiB (process or device)", "device"]
     body = "\n".join(markdown_table(header, (
-        [r["series"], r["n_modules"], f"`{r['task']}`", r["agent"], r["seeds"],
-         f"{r['env_steps_per_s']:.0f}", f"{r['compile_s']:.1f}", f"{r['wall_s']:.1f}",
+        [r["series"], r["n_modules"], f"`{r['task']}`", r["agent"], r["seeds"], r["env_steps"],
+         f"{r['sample_updates']:.3g}", f"{r['env_steps_per_s']:.0f}", f"{r['compile_s']:.1f}",
+         f"{r['wall_s']:.1f}",
          _fmt(r["peak_memory_mib"]), r["device"]] for r in rows))) + "\n"
     note = ("\nenv steps/s: training env steps of all the cell's seeds (vmapped in one program) "
             "per second of wall time from the first to the last epoch (compilation excluded; "
@@ -258,10 +303,13 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results, cost = tables(study, store)
+    growth = growth_exponents(study, store.trials(study.name))
     title = f"Scaling study `{study.study}` (v{study.version}): {study.description}"
     source = f"\nRegenerate: `{command}`\n" if command else ""
     files = {
-        "results.md": f"# {title}\n\n{results_markdown(study, results)}{source}",
+        "results.md": f"# {title}\n\n{results_markdown(study, results)}\n## Growth with N\n\n"
+                      f"{growth_markdown(study, growth)}{source}",
+        "growth.csv": to_csv(growth, GROWTH_COLUMNS),
         "results.csv": to_csv(results, RESULT_COLUMNS),
         "cost.md": f"# {title}: cost\n\n{cost_markdown(cost)}{source}",
         "cost.csv": to_csv(cost, COST_COLUMNS),

@@ -1,12 +1,13 @@
 """Figures of the scaling study (matplotlib, Agg): rows from `curious_bench.scaling`.
 
-- `results_figure`: final achievable success, AUC and the study's module's median env steps to
-  0.5 (dashed) and 0.9 (solid) success against the number of modules, one panel per series and
-  metric, one line per agent (95 % CI error bars on success; on times, bars from the fastest to
-  the slowest seed, a censored seed counting at its budget, and hollow markers where the median
-  is censored); ▲ / ▼ mark a one-tailed Mann-Whitney difference from the baseline agent
-  (alpha 0.01).
-- `cost_figure`: training env steps/s, compile time and peak memory against the number of modules.
+- `results_figure`: per series, the study's module's median env steps to 0.9 (solid) and 0.5
+  (dashed) against the number of modules on log-log axes, one line per agent, bars from the
+  first to the third quartile over seeds (a censored seed counting at its budget) and hollow
+  markers where the median is censored; the ratio of each agent's median time to the
+  baseline's; final achievable success and AUC (95 % CI bars). ▲ / ▼ mark a one-tailed
+  Mann-Whitney difference from the baseline agent (alpha 0.01 each way).
+- `cost_figure`: each cell's wall time, training env steps/s and peak memory against the number
+  of modules.
 """
 
 from __future__ import annotations
@@ -18,13 +19,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+from matplotlib.ticker import MaxNLocator, NullLocator  # noqa: E402
 
 from curious_bench.figures import save_figure  # noqa: E402
 
-METRICS = (("final", "final success (achievable)"), ("auc", "AUC success (achievable)"),
-           ("t90", "env steps to 0.5 / 0.9 success"))
-COSTS = (("env_steps_per_s", "training env steps / s"), ("compile_s", "compile time (s)"),
+SUCCESS = (("final", "final success (achievable)"), ("auc", "AUC success (achievable)"))
+COSTS = (("wall_s", "cell wall time (s)"), ("env_steps_per_s", "training env steps / s"),
          ("peak_memory_mib", "peak memory (MiB)"))
 
 
@@ -38,51 +38,98 @@ def _line(rows: list[dict], key: str, **match) -> tuple[np.ndarray, list[dict]]:
     return np.asarray([r["n_modules"] for r in picked]), picked
 
 
+def _times(ax, study, rows: list[dict], series: str) -> None:
+    """Median time to 0.9 (solid) and 0.5 (dashed) against N on log-log axes, bars from the
+    first to the third quartile over seeds; hollow markers where the median is censored."""
+    module = study.competence_module
+    for agent in study.agents:
+        x, picked = _line(rows, "t90", series=series, agent=agent)
+        picked = [r for r in picked if np.isfinite(r["t90"])]
+        if not picked:
+            continue
+        x = np.asarray([r["n_modules"] for r in picked])
+        color = None
+        for t, style in (("t90", "-"), ("t50", "--")):
+            y = np.asarray([r[t] for r in picked])
+            span = np.asarray([[r[t] - r[f"{t}_q25"], r[f"{t}_q75"] - r[t]] for r in picked]).T
+            bars = ax.errorbar(x, y, yerr=np.clip(span, 0, None), marker="o", ms=4, capsize=3,
+                               ls=style, color=color, label=f"{agent}, to 0.{t[1]}")
+            color = bars[0].get_color()
+            censored = np.asarray([r[f"{t}_censored"] for r in picked], bool)
+            ax.plot(x[censored], y[censored], "o", ms=9, mfc="none", color=color)
+            for xi, yi, r in zip(x, y, picked):
+                if r[f"{t}_mark"] in ("▲", "▼"):
+                    ax.annotate(r[f"{t}_mark"], (xi, yi), textcoords="offset points",
+                                xytext=(0, 6), ha="center", color=color)
+    ax.set(xscale="log", yscale="log", xlabel="number of modules N",
+           title=f"{series} series", ylabel=f"{module}: env steps to 0.9 (solid), 0.5 (dashed)")
+    _n_ticks(ax, rows, series)
+
+
+def _ratio(ax, study, rows: list[dict], series: str) -> None:
+    """Each agent's median time to 0.9 over the baseline's, per N (a censored median makes
+    the ratio a bound: hollow)."""
+    _, base = _line(rows, "t90", series=series, agent=study.baseline)
+    base = {r["n_modules"]: r for r in base}
+    for agent in study.agents:
+        if agent == study.baseline:
+            continue
+        x, picked = _line(rows, "t90", series=series, agent=agent)
+        pairs = [(r, base[r["n_modules"]]) for r in picked if r["n_modules"] in base]
+        if not pairs:
+            continue
+        x = np.asarray([r["n_modules"] for r, _ in pairs])
+        y = np.asarray([r["t90"] / b["t90"] for r, b in pairs])
+        bound = np.asarray([r["t90_censored"] or b["t90_censored"] for r, b in pairs], bool)
+        line, = ax.plot(x, y, marker="o", ms=4, label=f"{agent} / {study.baseline}")
+        ax.plot(x[bound], y[bound], "o", ms=9, mfc="none", color=line.get_color())
+    ax.axhline(1.0, color="gray", lw=0.8)
+    ax.set(xscale="log", xlabel="number of modules N", ylabel="ratio of median times to 0.9",
+           title=f"{series} series")
+    _n_ticks(ax, rows, series)
+
+
+def _n_ticks(ax, rows: list[dict], series: str) -> None:
+    """The series' module counts as the ticks of a log x axis."""
+    ns = sorted({r["n_modules"] for r in rows if r["series"] == series})
+    if ns:
+        ax.set_xticks(ns, [str(n) for n in ns])
+        ax.xaxis.set_minor_locator(NullLocator())
+
+
 def results_figure(study, rows: list[dict], path: pathlib.Path) -> pathlib.Path:
+    """Per series (a column): time to competence against N (log-log), the ratio of the
+    agents' median times, final success and AUC (mean ± 95 % CI)."""
     series = _series(rows) or ["(no results)"]
-    fig, axes = plt.subplots(len(METRICS), len(series), squeeze=False,
-                             figsize=(4.8 * len(series), 3.4 * len(METRICS)))
+    panels = 2 + len(SUCCESS)
+    fig, axes = plt.subplots(panels, len(series), squeeze=False,
+                             figsize=(4.8 * len(series), 3.4 * panels))
     for col, name in enumerate(series):
-        for row, (key, label) in enumerate(METRICS):
+        _times(axes[0, col], study, rows, name)
+        _ratio(axes[1, col], study, rows, name)
+        for row, (key, label) in enumerate(SUCCESS, start=2):
             ax = axes[row, col]
             for agent in study.agents:
                 x, picked = _line(rows, key, series=name, agent=agent)
                 if not picked:
                     continue
                 y = np.asarray([r[key] for r in picked])
-                if key == "t90":  # median times to 0.5 and 0.9, seed ranges, censoring
-                    bars = None
-                    for t, style in (("t50", "--"), ("t90", "-")):
-                        ty = np.asarray([r[t] for r in picked])
-                        span = np.asarray([[r[t] - r[f"{t}_lo"], r[f"{t}_hi"] - r[t]]
-                                           for r in picked]).T
-                        color = None if bars is None else bars[0].get_color()
-                        line = ax.errorbar(x, ty, yerr=span, marker="o", ms=4, capsize=3,
-                                           ls=style, color=color,
-                                           label=f"{agent}, to 0.{t[1]}")
-                        bars = bars or line
-                        censored = np.asarray([r[f"{t}_censored"] for r in picked], bool)
-                        ax.plot(x[censored], ty[censored], "o", ms=8, mfc="none",
-                                color=bars[0].get_color())
-                else:
-                    err = np.asarray([r[f"{key}_ci"] for r in picked])
-                    bars = ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=3, label=agent)
+                bars = ax.errorbar(x, y, yerr=[r[f"{key}_ci"] for r in picked], marker="o",
+                                   ms=4, capsize=3, label=agent)
                 for xi, yi, r in zip(x, y, picked):
-                    if r[f"{key}_mark"]:
+                    if r[f"{key}_mark"] in ("▲", "▼"):
                         ax.annotate(r[f"{key}_mark"], (xi, yi), textcoords="offset points",
                                     xytext=(0, 6), ha="center", color=bars[0].get_color())
-            ax.set(xlabel="number of modules", ylabel=label, title=f"{name} series")
-            if key == "t90":
-                ax.set_ylabel(f"{study.competence_module}: {label}\n(median, seed range; "
-                              "hollow: censored)")
-                ax.set_ylim(bottom=0)
-            else:
-                ax.set_ylim(-0.05, 1.05)
+            ax.set(xlabel="number of modules N", ylabel=label, title=f"{name} series",
+                   ylim=(-0.05, 1.05))
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-    fig.suptitle(f"scaling study {study.study}: mean ± 95 % CI over seeds; "
-                 f"▲/▼ vs {study.baseline} (Mann-Whitney, α = 0.01)", fontsize=9)
+        for ax in axes[:, col]:
+            ax.grid(alpha=0.3, which="both")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+    fig.suptitle(f"scaling study {study.study}: medians, quartile bars over seeds, hollow: "
+                 f"censored (a bound);\n▲/▼ vs {study.baseline} (one-tailed Mann-Whitney, "
+                 "α = 0.01 each way)", fontsize=10, y=0.998)
     return save_figure(fig, path)
 
 

@@ -290,6 +290,13 @@ def median_time(steps, censored) -> tuple[float, bool]:
     return float(np.median(censored_ranks(steps, censored))), False
 
 
+def quartiles(x) -> tuple[float, float]:
+    """(25th, 75th percentile) of the finite values, NaNs where there are none."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return (float("nan"),) * 2 if x.size == 0 else tuple(map(float, np.percentile(x, [25, 75])))
+
+
 def format_time(steps: float, censored: bool) -> str:
     """'24k', '>80k' (censored at the budget), '' for NaN."""
     if not np.isfinite(steps):

@@ -7,9 +7,10 @@ import json
 import numpy as np
 import pytest
 
+from curious_bench import leaderboard, scaling, scaling_figures, stats, tasks
 from curious_bench import protocol as proto
-from curious_bench import scaling, stats, tasks
 from curious_bench.cli import main as cli_main
+from curious_bench.errors import UserError
 from curious_bench.store import Trial
 
 
@@ -38,10 +39,12 @@ def test_fetch_studies_reach_sixteen_and_ten_modules_and_full_goes_to_the_end():
 
 def fake_trial(study, task, agent, seed, curve, wall=10.0, compile_time=4.0, steps=1000):
     """A trial of one achievable module, `reach`, whose success curve is `curve`."""
-    meta = dict(task=task, agent=agent, seed=seed, protocol=study.name,
+    meta = dict(trial_id=f"{task}-{agent}-{seed}", task=task, agent=agent, seed=seed,
+                protocol=study.name,
                 protocol_version=study.version, wall_time=wall, compile_time=compile_time,
                 env_steps=steps, peak_memory=2**20 * 64, device="1 x cpu:cpu",
-                config_json=json.dumps({}), module_names_json='["reach"]',
+                config_json=json.dumps({"train": proto._jsonable(study.train)}),
+                module_names_json='["reach"]',
                 achievable_json="[true]")
     curve = np.asarray(curve, float)
     epochs = np.arange(1.0, curve.size + 1)
@@ -138,6 +141,8 @@ def test_failed_seeds_are_counted_and_an_all_failed_cell_is_marked_failed():
     failed = [fake_trial(study, point.task_id, "curious", 4, [0.0]),
               *[fake_trial(study, point.task_id, proto.DEFAULT_BASELINE, s, [0.0])
                 for s in range(5)]]
+    for t in failed:  # diverged in their first epoch, as the store records it
+        t.meta["failed_epoch"] = 1
     rows = scaling.result_rows(study, trials, failed)[:2]  # the distractor series' point
     assert [(r["agent"], r["seeds"], r["failed"]) for r in rows] == [
         ("curious", 4, 1), (proto.DEFAULT_BASELINE, 0, 5)]
@@ -146,3 +151,69 @@ def test_failed_seeds_are_counted_and_an_all_failed_cell_is_marked_failed():
     assert rows[1]["final_mark"] == rows[1]["t50_mark"] == "failed"
     md = scaling.results_markdown(study, rows)
     assert "| 4 + 1 failed |" in md and "| 0 + 5 failed | failed: every seed diverged |" in md
+
+
+def test_scaling_rows_are_the_leaderboards_rows_with_p_columns_and_quartiles():
+    study = dataclasses.replace(scaling.get_study("smoke"), seeds=tuple(range(5)))
+    point = study.points[0]
+    # curious reaches 0.9 at epochs 1, 1, 2, 3, 4 (1000-4000 steps); the baseline never
+    fast = [[0.95] * 4, [0.95] * 4, [0.5, 0.95, 1, 1], [0.5, 0.5, 0.95, 1], [0.5, 0.5, 0.5, 0.95]]
+    trials = ([fake_trial(study, point.task_id, "curious", s, c) for s, c in enumerate(fast)]
+              + [fake_trial(study, point.task_id, proto.DEFAULT_BASELINE, s, [0.2] * 4)
+                 for s in range(5)])
+    rows = {r["agent"]: r for r in scaling.result_rows(study, trials)
+            if r["series"] == point.series}
+    board = {r.agent: r for r in leaderboard.build_rows(trials, study.baseline)}
+    cur = rows["curious"]
+    assert (cur["final_p_better"], cur["final_p_worse"]) == board["curious"].final_p
+    assert (cur["auc_p_better"], cur["auc_p_worse"]) == board["curious"].auc_p
+    assert cur["t90_p_earlier"] == pytest.approx(1 / 252)  # every seed earlier
+    assert (cur["t90"], cur["t90_q25"], cur["t90_q75"]) == (2000.0, 1000.0, 3000.0)
+    base = rows[proto.DEFAULT_BASELINE]
+    assert (base["t90"], base["t90_censored"], base["t90_q75"]) == (4000.0, True, 4000.0)
+    assert np.isnan(base["t90_p_earlier"])  # the baseline is not tested against itself
+    header = scaling.to_csv(list(rows.values()), scaling.RESULT_COLUMNS).splitlines()[0]
+    assert {"final_p_better", "auc_p_worse", "t90_p_earlier", "t50_p_later",
+            "t90_q25"} <= set(header.split(","))
+
+
+def test_scaling_tables_refuse_a_repeated_seed_and_skip_other_budgets():
+    study = dataclasses.replace(scaling.get_study("smoke"), seeds=tuple(range(2)))
+    point = study.points[0]
+    trials = [fake_trial(study, point.task_id, "curious", s, [0.5]) for s in range(2)]
+    other = dataclasses.replace(study, train=dataclasses.replace(study.train, n_epochs=3))
+    elsewhere = fake_trial(other, point.task_id, "curious", 0, [1.0])
+    rows = scaling.result_rows(study, trials + [elsewhere])
+    assert rows[0]["seeds"] == 2 and rows[0]["final"] == pytest.approx(0.5)
+    twice = fake_trial(study, point.task_id, "curious", 0, [0.7])
+    twice.meta["trial_id"] = "another-config"
+    with pytest.raises(UserError, match="seed 0 appears in 2 trials"):
+        scaling.result_rows(study, trials + [twice])
+
+
+def test_results_figure_draws_log_log_times_and_the_ratio(tmp_path):
+    study = dataclasses.replace(scaling.get_study("smoke"), seeds=tuple(range(2)))
+    trials = [fake_trial(study, task, agent, s, [0.3, 0.95])
+              for task in study.tasks for agent in study.agents for s in study.seeds]
+    path = scaling_figures.results_figure(study, scaling.result_rows(study, trials),
+                                          tmp_path / "results.png")
+    assert path.stat().st_size > 10_000
+
+
+def test_growth_exponent_known_answer_with_a_bootstrap_ci():
+    study = dataclasses.replace(scaling.get_study("smoke"), seeds=tuple(range(5)))
+    two, three = (p for p in study.points if p.series == proto.DISTRACTORS)  # N = 2 and 3
+
+    def reaching_at(epoch):  # reach's success first reaches 0.9 at `epoch` (1000 steps each)
+        return [0.0] * (epoch - 1) + [0.95] * (5 - epoch)
+
+    trials = [fake_trial(study, point.task_id, agent, s, reaching_at(e))
+              for point, epochs in ((two, (1, 2, 2, 2, 3)), (three, (2, 3, 3, 3, 4)))
+              for agent in study.agents for s, e in enumerate(epochs)]
+    rows = {(r["series"], r["agent"]): r for r in scaling.growth_exponents(study, trials,
+                                                                           n_resamples=500)}
+    row = rows[proto.DISTRACTORS, "curious"]
+    assert row["points"] == 2 and row["exponent"] == pytest.approx(1.0)  # medians 2k, 3k
+    assert row["lo"] < 1.0 < row["hi"] and not row["censored"]
+    table = scaling.growth_markdown(study, list(rows.values()))
+    assert "| distractors | curious | 2 | 1.00 |" in table
