@@ -15,9 +15,9 @@ import importlib.metadata
 import os
 from typing import Literal
 
-from curious_bench.errors import UserError
-from curious_bench.identity import added_field, in_identity
-from curious_bench.registry import Registry
+from curious_bench.core.errors import UserError
+from curious_bench.core.identity import added_field, in_identity
+from curious_bench.core.registry import Registry
 
 from . import learners
 from . import selectors as sel

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 
 _STATE, _META = "state", "metadata"
 

@@ -29,7 +29,7 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from curious_bench.registry import lookup
+from curious_bench.core.registry import lookup
 from curious_bench.tasks.modules import GOAL_SIZE
 
 from . import networks as nets

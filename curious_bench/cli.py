@@ -1,8 +1,8 @@
 """The `curious-bench` command line (tyro subcommands): run, leaderboard, scaling, compare, list,
 render.
 
-Every bad input (a `curious_bench.errors.UserError`) exits with status 2 and one line on stderr:
-`curious-bench: error: <reason>`. Ctrl-C (SIGINT) and SIGTERM stop a command with one line
+Every bad input (a `curious_bench.core.errors.UserError`) exits with status 2 and one line on
+stderr, `curious-bench: error: <reason>`. Ctrl-C (SIGINT) and SIGTERM stop a command with one line
 (for `run`: what finished, what resumes, the command to rerun) and exit 130 / 143; what the
 store had committed stays, and checkpoints resume. Anything else is a bug and keeps its
 traceback.
@@ -21,7 +21,7 @@ from typing import Literal
 
 import tyro
 
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.runtime import enable_compile_cache
 
 DEFAULT_STORE = "results/results.sqlite"

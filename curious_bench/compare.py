@@ -26,7 +26,7 @@ import numpy as np
 from scipy import stats as sps
 
 from curious_bench import stats
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.store import OLD_COLUMNS  # schemas 1-2's column names
 
 FIELDS = ("env_steps", "eval_success_mean", "eval_success_json", "competence_json", "lp_json",

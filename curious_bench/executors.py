@@ -15,8 +15,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Protocol
 
-from curious_bench.errors import UserError
-from curious_bench.registry import lookup
+from curious_bench.core.errors import UserError
+from curious_bench.core.registry import lookup
 
 
 class Executor(Protocol):

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from curious_bench import figures, stats
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.protocol import (
     DEFAULT_BASELINE,
     PrimaryMeasure,

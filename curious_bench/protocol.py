@@ -25,11 +25,12 @@ import hashlib
 import json
 from typing import Any
 
-from curious_bench import identity, tasks
+from curious_bench import tasks
 from curious_bench.baselines import agents as agent_registry
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
-from curious_bench.errors import UserError
-from curious_bench.registry import lookup
+from curious_bench.core import identity
+from curious_bench.core.errors import UserError
+from curious_bench.core.registry import lookup
 
 STANDIN_TASK = "PointPush-Standin-v1"
 

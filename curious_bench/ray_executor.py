@@ -33,7 +33,7 @@ import sys
 from typing import Any, Callable, Iterable, Iterator
 
 from curious_bench.baselines.agents import PLUGIN_ENV
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.runtime import JAX_CACHE_ENV
 
 INSTALL_HINT = "the Ray executor needs Ray: pip install 'curious-bench[ray]'"

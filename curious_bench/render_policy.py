@@ -14,7 +14,7 @@ import jax
 from curious_bench import tasks
 from curious_bench.baselines import agents, checkpoint, train
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.protocol import CellSpec, cell_id
 from curious_bench.runner import seed_keys
 from curious_bench.store import Store

@@ -39,7 +39,7 @@ from rich.progress import (
 
 from curious_bench import tasks
 from curious_bench.baselines import train
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
 from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
 from curious_bench.provenance import device_description, library_versions, peak_memory

@@ -31,6 +31,7 @@ import pathlib
 import numpy as np
 
 from curious_bench import leaderboard, stats
+from curious_bench.core.registry import lookup
 from curious_bench.protocol import (
     Protocol,
     budget_digest,
@@ -38,7 +39,6 @@ from curious_bench.protocol import (
     list_protocols,
     tier_summary,
 )
-from curious_bench.registry import lookup
 from curious_bench.store import Store, Trial
 from curious_bench.tables import csv_text, markdown_table
 

@@ -40,7 +40,7 @@ def use_host_devices(n: int) -> None:
 def request_host_devices(n: int) -> None:
     """`use_host_devices(n)` for a command about to train, then check that JAX has them: a
     one-line UserError if its CPU backend had started with fewer."""
-    from curious_bench.errors import UserError
+    from curious_bench.core.errors import UserError
 
     if n < 1:
         raise UserError(f"--host-devices must be >= 1, got {n}")

@@ -28,7 +28,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 
 APPLICATION_ID = 0x43424E43  # "CBNC": curious_bench
 SCHEMA_VERSION = 3

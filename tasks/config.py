@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from curious_bench.identity import added_field
+from curious_bench.core.identity import added_field
 
 from . import modules as mod
 from . import scene

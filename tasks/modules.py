@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from curious_bench.registry import Registry
+from curious_bench.core.registry import Registry
 
 from . import scene
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from curious_bench.registry import lookup
+from curious_bench.core.registry import lookup
 
 from .config import TaskConfig, achievable_task, paper_task, push_task
 from .fetch_arm import ModularFetchArm

@@ -1,13 +1,17 @@
-"""Layering: no import cycle among the project's modules, lazy imports included, and the checker
-finds a cycle when there is one."""
+"""Layering: the folders are layers that import one way, bottom to top core/ -> tasks/ ->
+baselines/ -> curious_bench/ (a module imports only from its own layer or lower ones); no
+import cycle among the project's modules, lazy imports included; and the checkers find a
+violation when there is one."""
 
 import ast
 import pathlib
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # The installed names of the three source folders (pyproject's package-dir).
-PACKAGES = {"curious_bench": ROOT / "curious_bench", "curious_bench.tasks": ROOT / "tasks",
-            "curious_bench.baselines": ROOT / "baselines"}
+PACKAGES = {"curious_bench": ROOT / "curious_bench", "curious_bench.core": ROOT / "core",
+            "curious_bench.tasks": ROOT / "tasks", "curious_bench.baselines": ROOT / "baselines"}
+# Bottom to top: a module may import from its own layer and the ones before it, never after.
+LAYERS = ("curious_bench.core", "curious_bench.tasks", "curious_bench.baselines", "curious_bench")
 
 
 def modules() -> dict[str, pathlib.Path]:
@@ -73,3 +77,32 @@ def test_the_project_has_no_import_cycle():
 def test_the_checker_finds_a_cycle():
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
     assert find_cycle(graph) == ["a", "b", "c", "a"]
+
+
+def layer_of(module: str) -> int:
+    """The index in LAYERS of the package a module belongs to (the longest matching prefix)."""
+    matches = [i for i, p in enumerate(LAYERS) if module == p or module.startswith(p + ".")]
+    return max(matches, key=lambda i: len(LAYERS[i]))
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Every import from a lower layer into a higher one, as 'importer -> imported'."""
+    return sorted(f"{a} -> {b}" for a, targets in graph.items() for b in targets
+                  if layer_of(b) > layer_of(a))
+
+
+def test_layers_import_only_downwards():
+    graph = import_graph(modules())
+    assert graph["curious_bench.tasks.registry"]  # it parsed: the task registry imports core
+    assert upward_imports(graph) == []
+
+
+def test_the_layer_checker_finds_an_upward_import():
+    graph = {"curious_bench.tasks.scene": {"curious_bench.core.errors"},
+             "curious_bench.baselines.ddpg": {"curious_bench.tasks.modules"},
+             "curious_bench.tasks.modules": {"curious_bench.baselines.replay",
+                                             "curious_bench.runner"},
+             "curious_bench.core.registry": {"curious_bench.core.errors"}}
+    assert upward_imports(graph) == [
+        "curious_bench.tasks.modules -> curious_bench.baselines.replay",
+        "curious_bench.tasks.modules -> curious_bench.runner"]

@@ -11,7 +11,7 @@ import pytest
 from curious_bench import leaderboard as lb
 from curious_bench import protocol as proto
 from curious_bench import stats
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.store import Store, to_json
 
 BUDGET = proto.BUDGETS["smoke"]

@@ -4,10 +4,10 @@ import dataclasses
 
 import pytest
 
-from curious_bench import identity
 from curious_bench import protocol as proto
 from curious_bench.baselines import agents
-from curious_bench.errors import UserError
+from curious_bench.core import identity
+from curious_bench.core.errors import UserError
 
 
 def test_every_protocol_runs_every_user_agent(monkeypatch):

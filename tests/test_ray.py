@@ -13,7 +13,7 @@ import ray
 from curious_bench import protocol as proto
 from curious_bench import ray_executor, scaling
 from curious_bench.baselines.agents import PLUGIN_ENV
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.executors import LocalExecutor
 from curious_bench.ray_executor import RayExecutor
 from curious_bench.store import Store

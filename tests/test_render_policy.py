@@ -9,7 +9,7 @@ from PIL import Image
 
 from curious_bench import render_policy
 from curious_bench.baselines import agents, train
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.tasks import render
 
 ROLLOUT_SEEDS = tuple(range(8))

@@ -10,7 +10,7 @@ import pytest
 from curious_bench import leaderboard, scaling, scaling_figures, stats, tasks
 from curious_bench import protocol as proto
 from curious_bench.cli import main as cli_main
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.store import Trial
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from curious_bench import tasks
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 from curious_bench.tasks import modules as mod
 from curious_bench.tasks import scene, standin
 from curious_bench.tasks.wrappers import EpisodeResetWrapper

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Generic, Iterator, Mapping, TypeVar
 
-from curious_bench.errors import UserError
+from curious_bench.core.errors import UserError
 
 T = TypeVar("T")
 
