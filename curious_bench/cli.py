@@ -116,11 +116,12 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
     Args:
         protocol: quick (the default benchmark: about an hour of a 2-core CPU), allocation
             (module selection on Reach among 15 distractors, 10 seeds: about 22 minutes per
-            agent), smoke (CI, a minute), paper (SPEC budget) or a scaling-* study.
+            agent), develop (Reach, Push of 2 cubes and 4 distractors, 10 seeds: about 2 hours
+            per agent), smoke (CI, a minute), paper (SPEC budget) or a scaling-* study.
         task: only these task ids (default: the protocol's).
         agent: only these agents, registered ones of any kind (default: the protocol's: every
-            registered agent, or the reference agents and plug-ins for quick (four) and
-            allocation (the three that select modules)).
+            registered agent, or the reference agents and plug-ins for quick (four), allocation
+            (the three that select modules) and develop (curious, muvfa-random, her-flat)).
         seeds: explicit seeds (default: the protocol's).
         n_seeds: seeds 0..n-1 instead of the protocol's.
         store: the SQLite results store (created if missing; a foreign file is refused).
