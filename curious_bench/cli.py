@@ -281,7 +281,10 @@ def list_() -> None:
         print(f"  {name} (v{p.version}): {p.description}; tasks {', '.join(p.tasks)}; "
               f"{len(p.seeds)} seeds; {b.n_epochs} epochs x {b.cycles_per_epoch} cycles x "
               f"({b.n_envs} episodes, {b.n_updates} updates), batch {b.batch_size}, "
-              f"{b.n_eval} eval rollouts")
+              f"{b.n_eval} eval rollouts"
+              + (f"; learner preset {p.learner}" if p.learner != "original" else "")
+              + (f"; primary measure {p.primary.name}, {p.primary.agent} vs "
+                 f"{p.primary.baseline}" if p.primary else ""))
 
 
 def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str = DEFAULT_STORE,
