@@ -66,6 +66,25 @@ def test_quick_protocol_can_reach_alpha_and_lets_lp_see_the_module_being_learned
     assert tier["self_evals_per_module_per_epoch"] == pytest.approx(1.0)
 
 
+def test_develop_protocol_has_cube_modules_distractors_and_a_declared_test():
+    from curious_bench import stats, tasks
+
+    p = proto.get_protocol("develop")
+    config = tasks.task_config(p.tasks[0])
+    kinds = [m.kind for m in config.modules]
+    assert kinds.count(tasks.modules.Kind.PUSH) >= 2 and kinds.count(tasks.modules.Kind.REACH) == 1
+    assert kinds.count(tasks.modules.Kind.DISTRACT) >= 4
+    assert set(proto.DEVELOP_AGENTS) <= set(p.agents) and len(p.seeds) == 10
+    assert stats.min_pvalue(len(p.seeds), len(p.seeds)) < p.primary.alpha == 0.01
+    assert set(p.primary.modules) == {"push0", "push1"} and p.primary.baseline == "muvfa-random"
+    assert p.learner == "small" and all(c.agent.ddpg.hidden == (128,) * 3 for c in p.cells())
+    tier = proto.tier_summary(p.train, len(config.modules), agents.get("curious").self_eval_p)
+    # the learner-efficiency winner's ratio, and Push alone's budget to 0.9 (1.33e7) fits
+    assert tier["sample_updates_per_env_step"] == pytest.approx(12.8)
+    assert tier["sample_updates"] >= 1.33e7 and tier["env_steps"] == 1_600_000
+    assert tier["self_evals_per_module_per_epoch"] >= 10
+
+
 def test_allocation_protocol_gives_lp_several_self_evaluations_per_module_and_epoch():
     from curious_bench import tasks
 
