@@ -44,7 +44,6 @@ import sys
 import tempfile
 import threading
 import time
-import warnings
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 DEFAULT_FETCH_PYTHON = REPO / ".venv-fetchref" / "bin" / "python"
@@ -154,7 +153,6 @@ def _k_step_program(jax, env, sharding, scan_steps: int, state):
 
 
 def measure_jax(spec: dict) -> dict:
-    warnings.filterwarnings("ignore", message="Brax System, piplines")  # brax's notice
     jax = _configure_jax(spec.get("jax_cache_dir"))
     import numpy as np
 

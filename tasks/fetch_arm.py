@@ -1,4 +1,7 @@
-"""The Modular Goal Fetch Arm: a brax PipelineEnv on the MJX backend.
+"""The Modular Goal Fetch Arm: a `base.ModularEnv` (brax's `Env` / `State` interface) whose
+physics is MuJoCo MJX, stepped directly (`mjx.forward` at reset, `n_substeps` x `mjx.step` per
+control step), as brax's MJX pipeline did, without its deprecated System / PipelineEnv path.
+`state.pipeline_state` is the `mjx.Data`.
 
 `state.info` carries what a multi-goal agent needs, all as arrays:
   module      () int32    the active module id
@@ -21,10 +24,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 from brax import math as brax_math
-from brax.envs.base import PipelineEnv, State
-from brax.io import mjcf
+from brax.envs.base import State
+from mujoco import mjx
 
-from . import contract, distractors, linalg, scene
+from . import base, contract, distractors, linalg, scene
 from . import modules as mod
 from .config import TaskConfig
 
@@ -34,19 +37,23 @@ CUBE_START_RANGE = 0.15
 _CUBE_CANDIDATES = 64
 
 
-class ModularFetchArm(PipelineEnv):
+class ModularFetchArm(base.ModularEnv):
     """A gripper, `n_cubes` cubes in reach, `n_distractors` virtual distractors, N modules."""
 
     renderable = True  # tasks.render draws its MuJoCo scene
+    backend_name = "mjx"
 
     def __init__(self, config: TaskConfig):
-        self.config = config
+        super().__init__(config, config.n_cubes)
         self.mj_model = mujoco.MjModel.from_xml_string(
             scene.build_mjcf(config.n_cubes, config.physics, cube_mass=config.cube_mass))
-        super().__init__(mjcf.load_model(self.mj_model), backend="mjx",
-                         n_frames=config.physics.n_substeps)
-        self.modules = mod.module_arrays(config.modules, config.n_cubes)
+        # The model as brax's MJX System held it, so that the records made through brax are
+        # reproduced bitwise: brax's loader set the range of every unlimited joint to
+        # (-inf, inf) in the MjModel, and every array of the model became a jax array.
         m = self.mj_model
+        m.jnt_range[m.jnt_limited != 1, :] = np.array([-np.inf, np.inf])
+        self.sys = jax.tree.map(jnp.asarray, mjx.put_model(m))
+        self.n_substeps = config.physics.n_substeps
         self._grip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grip")
         self._cube_qpos = [int(m.jnt_qposadr[m.joint(f"cube{i}").id])
                            for i in range(config.n_cubes)]
@@ -59,45 +66,34 @@ class ModularFetchArm(PipelineEnv):
     # ---- public API ----------------------------------------------------------------------------
 
     @property
-    def num_modules(self) -> int:
-        return self.modules.num_modules
-
-    @property
-    def action_size(self) -> int:
-        return 4
-
-    @property
-    def observation_size(self) -> int:
-        return self.config.observation_size
+    def dt(self) -> jax.Array:
+        """Seconds per control step (float32, as brax's PipelineEnv computed it)."""
+        return self.sys.opt.timestep * self.n_substeps
 
     def reset(self, rng: jax.Array, module: jax.Array | None = None) -> State:
         """A fresh episode: new cube and distractor positions, new goals, and a module.
 
         `module` is the agent's choice; if None it is drawn uniformly.
         """
-        cube_rng, dis_rng, goal_rng, mod_rng, walk_rng = jax.random.split(rng, 5)
-        if module is None:
-            module = jax.random.randint(mod_rng, (), 0, self.num_modules)
+        keys, module = self.episode_start(rng, module)
         q = jnp.asarray(self.mj_model.qpos0)
         q = q.at[3:5].set(scene.FINGER_OPEN / 2)  # fingers half open
         if self.config.gripper_start_height != scene.GRIP_START_HEIGHT:  # default: the body's
             q = q.at[2].set(self.config.gripper_start_height - scene.GRIP_START_HEIGHT)
-        for i, xy in enumerate(self._sample_cube_xy(cube_rng)):
+        for i, xy in enumerate(self._sample_cube_xy(keys.cubes)):
             a = self._cube_qpos[i]
             q = q.at[a:a + 7].set(jnp.concatenate(
                 [xy, jnp.array([scene.CUBE_REST_Z, 1.0, 0.0, 0.0, 0.0])]))
         with linalg.small_cholesky():
-            ps = self.pipeline_init(q, jnp.zeros(self.sys.nv))
-        dis = distractors.init(dis_rng, self.config.n_distractors)
+            ps = self._physics_init(q)
+        dis = distractors.init(keys.distractors, self.config.n_distractors)
         entities = self._entities(ps, dis)
-        goals = mod.sample_goals(goal_rng, self.modules)
+        goals = mod.sample_goals(keys.goals, self.modules)
         if self.config.table_goal_p > 0:  # a key of its own: other tasks keep their streams
-            goals = mod.put_on_table(jax.random.fold_in(goal_rng, 1), goals, self.modules,
+            goals = mod.put_on_table(jax.random.fold_in(keys.goals, 1), goals, self.modules,
                                      self.config.table_goal_p)
-        info = contract.initial_info(self.modules, module, goals, entities, dis, walk_rng)
-        reward, success = contract.info_reward(self.modules, info)
-        return State(ps, self._obs(ps, dis), reward, jnp.zeros(()),
-                     {"success": success.astype(jnp.float32)}, info)
+        info = contract.initial_info(self.modules, module, goals, entities, dis, keys.walk)
+        return self.make_state(ps, self._obs(ps, dis), info)
 
     def step(self, state: State, action: jax.Array) -> State:
         action = jnp.clip(action, -1.0, 1.0)
@@ -107,23 +103,25 @@ class ModularFetchArm(PipelineEnv):
         finger = 0.5 * scene.FINGER_OPEN * (1.0 + action[3])
         ctrl = jnp.concatenate([target, jnp.stack([finger, finger])])
         with linalg.small_cholesky():
-            ps = self.pipeline_step(ps, ctrl)
+            ps = self._physics_step(ps, ctrl)
         rng, dis = contract.walk_distractors(state.info, self.config.distractor_sigma)
         info = contract.advance_info(self.modules, state.info, self._entities(ps, dis), dis, rng,
                                      self.config.episode_length)
-        reward, success = contract.info_reward(self.modules, info)
-        metrics = {"success": success.astype(jnp.float32)}
-        return state.replace(pipeline_state=ps, obs=self._obs(ps, dis), reward=reward,
-                             done=jnp.zeros(()), metrics=metrics, info=info)
-
-    def active_goal(self, state: State) -> jax.Array:
-        return state.info["goals"][state.info["module"]]
-
-    def compute_reward(self, module, achieved, goal, gripper):
-        """Batched sparse reward and success (see `modules.compute_reward`)."""
-        return mod.compute_reward(self.modules, module, achieved, goal, gripper)
+        return self.make_state(ps, self._obs(ps, dis), info)
 
     # ---- internals -----------------------------------------------------------------------------
+
+    def _physics_init(self, qpos: jax.Array) -> mjx.Data:
+        """The MJX data at `qpos`, at rest, with its kinematics and contacts computed."""
+        data = mjx.make_data(self.sys).replace(qpos=qpos, qvel=jnp.zeros(self.sys.nv))
+        return mjx.forward(self.sys, data)
+
+    def _physics_step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
+        """One control step: `n_substeps` MJX steps under the same control."""
+        def substep(data, _):
+            return mjx.step(self.sys, data.replace(ctrl=ctrl)), None
+
+        return jax.lax.scan(substep, data, (), self.n_substeps)[0]
 
     def sensor_offset(self, module: int, offset) -> np.ndarray:
         """(obs_size,) vector that, added to an observation, shifts the perceived position of

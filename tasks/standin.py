@@ -8,8 +8,9 @@ out-of-reach distractor that random-walks. Modules, goal spaces and rewards come
 `curious_bench.tasks.modules`, so reward semantics match the real env; the entity table has the
 same layout (row 0 gripper, then cubes, then distractors).
 
-It is a `contract.ModularGoalEnv`, as `ModularFetchArm` is: the same `info`, built and
-advanced by the same `contract` functions, and `done` always 0 (time-limit truncation only).
+It is a `base.ModularEnv`, as `ModularFetchArm` is: brax's `State` (its `pipeline_state` the
+entity table), the same `info`, built and advanced by the same `contract` functions, and `done`
+always 0 (time-limit truncation only).
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
+from brax.envs.base import State
 
-from curious_bench.tasks import contract, distractors, scene
+from curious_bench.tasks import base, contract, distractors, scene
 from curious_bench.tasks import modules as mod
 
 MAX_DISPLACEMENT = 0.05  # as the real env: one step moves at most 5 cm per axis
@@ -52,51 +53,23 @@ class StandinConfig:
         return tuple(m.name for m in self.modules)
 
 
-@struct.dataclass
-class StandinState:
-    """Same field names as brax's `State`; `pipeline_state` is the entity table (3, 3)."""
-
-    pipeline_state: jax.Array
-    obs: jax.Array
-    reward: jax.Array
-    done: jax.Array
-    metrics: dict
-    info: dict
-
-
-class PointPushStandin:
+class PointPushStandin(base.ModularEnv):
     """Reach / Push(cube 0) / Distract(0) on a point mass; every op is a few vector ops."""
 
-    renderable = False  # no MuJoCo scene
-
     def __init__(self, config: StandinConfig = StandinConfig()):
-        self.config = config
-        self.modules = mod.module_arrays(config.modules, n_cubes=1)
+        super().__init__(config, n_cubes=1)
 
-    @property
-    def num_modules(self) -> int:
-        return self.modules.num_modules
-
-    @property
-    def action_size(self) -> int:
-        return 4
-
-    @property
-    def observation_size(self) -> int:
-        return self.config.observation_size
-
-    def reset(self, rng: jax.Array, module: jax.Array | None = None) -> StandinState:
-        cube_rng, dis_rng, goal_rng, mod_rng, walk_rng = jax.random.split(rng, 5)
-        if module is None:
-            module = jax.random.randint(mod_rng, (), 0, self.num_modules)
+    def reset(self, rng: jax.Array, module: jax.Array | None = None) -> State:
+        keys, module = self.episode_start(rng, module)
         gripper = jnp.asarray(scene.GRIPPER_START)
-        entities = jnp.stack([gripper, self._sample_cube(cube_rng, gripper),
-                              distractors.init(dis_rng, 1)[0]])
-        info = contract.initial_info(self.modules, module, mod.sample_goals(goal_rng, self.modules),
-                                     entities, entities[2:], walk_rng)
+        entities = jnp.stack([gripper, self._sample_cube(keys.cubes, gripper),
+                              distractors.init(keys.distractors, 1)[0]])
+        info = contract.initial_info(self.modules, module,
+                                     mod.sample_goals(keys.goals, self.modules), entities,
+                                     entities[2:], keys.walk)
         return self._state(entities, jnp.zeros(3), info)
 
-    def step(self, state: StandinState, action: jax.Array) -> StandinState:
+    def step(self, state: State, action: jax.Array) -> State:
         action = jnp.clip(action, -1.0, 1.0)
         old = state.pipeline_state
         gripper = jnp.clip(old[0] + MAX_DISPLACEMENT * action[:3], BOX_LOW, BOX_HIGH)
@@ -106,13 +79,6 @@ class PointPushStandin:
         info = contract.advance_info(self.modules, state.info, entities, dis, rng,
                                      self.config.episode_length)
         return self._state(entities, gripper - old[0], info)
-
-    def active_goal(self, state: StandinState) -> jax.Array:
-        return state.info["goals"][state.info["module"]]
-
-    def compute_reward(self, module, achieved, goal, gripper):
-        """Batched sparse reward and success (see `modules.compute_reward`)."""
-        return mod.compute_reward(self.modules, module, achieved, goal, gripper)
 
     def sensor_offset(self, module: int, offset) -> np.ndarray:
         """(obs_size,) vector that shifts the perceived position of `module`'s outcome entity
@@ -133,12 +99,10 @@ class PointPushStandin:
 
     # ---- internals -----------------------------------------------------------------------------
 
-    def _state(self, entities, velocity, info) -> StandinState:
-        reward, success = contract.info_reward(self.modules, info)
+    def _state(self, entities, velocity, info) -> State:
         gripper, cube = entities[0], entities[1]
         obs = jnp.concatenate([gripper, velocity, cube, cube - gripper, entities[2:].reshape(-1)])
-        return StandinState(entities, obs, reward, jnp.zeros(()),
-                            {"success": success.astype(jnp.float32)}, info)
+        return self.make_state(entities, obs, info)
 
     @staticmethod
     def _drag_cube(cube, gripper, displacement):

@@ -12,9 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from curious_bench.baselines import agents, ddpg, example_competence, replay, standin
+from curious_bench.baselines import agents, ddpg, example_competence, replay
 from curious_bench.baselines import selectors as sel
 from curious_bench.baselines import train as tr
+from curious_bench.tasks import standin
 
 SMALL = ddpg.DDPGConfig(hidden=(16, 16))  # end-to-end plumbing tests need no real learning
 SMALL_OPS = ddpg.DDPG().build(SMALL)

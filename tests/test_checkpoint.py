@@ -9,8 +9,9 @@ import numpy as np
 import orbax.checkpoint as ocp
 import pytest
 
-from curious_bench.baselines import agents, checkpoint, ddpg, standin
+from curious_bench.baselines import agents, checkpoint, ddpg
 from curious_bench.baselines import train as tr
+from curious_bench.tasks import standin
 
 CONFIG = tr.TrainConfig(n_envs=2, n_epochs=4, cycles_per_epoch=2, n_updates=2, batch_size=16,
                         buffer_episodes=6, n_eval=4)  # the buffer wraps within the run

@@ -6,9 +6,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from curious_bench.baselines import agents, ddpg, goal_layouts, networks, replay, standin
+from curious_bench.baselines import agents, ddpg, goal_layouts, networks, replay
 from curious_bench.baselines import train as tr
 from curious_bench.tasks import modules as mod
+from curious_bench.tasks import standin
 
 T, N, D, E = 10, 3, 5, 6  # synthetic episodes: horizon, modules, obs size, episodes
 

@@ -10,9 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from curious_bench.baselines import agents, ddpg, networks, replay, selectors, standin
+from curious_bench.baselines import agents, ddpg, networks, replay, selectors
 from curious_bench.baselines import train as tr
 from curious_bench.tasks import modules as mod
+from curious_bench.tasks import standin
 
 T = 10  # horizon of synthetic replay episodes
 PROBE_HIDDEN = (8, 8, 8)  # wide enough to hand-build probe critics (2 units per action dim)

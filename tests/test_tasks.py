@@ -1,6 +1,7 @@
 """The task family: registry, configs, module data, resets, and numerical health."""
 
 import dataclasses
+import warnings
 
 import chex
 import jax
@@ -302,3 +303,25 @@ def test_fetch_sensor_offset_moves_the_entity_and_its_relative_positions(paper_e
     d1 = paper_env.sensor_offset(names.index("distract1"), off)
     np.testing.assert_allclose(d1[43:46], off)
     assert np.count_nonzero(d1) == 3 and paper_env.observation_size == 46
+
+
+def test_making_a_task_warns_about_nothing():
+    # The env steps MJX directly: brax's deprecated System/PipelineEnv path, which warned on
+    # every env built, is gone (pyproject no longer filters its notice).
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = tasks.make("ModularFetch-4M-v2")
+    assert [str(w.message) for w in caught] == []
+    assert env.backend == "mjx" and env.action_size == 4 and env.num_modules == 4
+
+
+def test_both_envs_share_one_base_and_brax_state():
+    from brax.envs.base import Env, State
+
+    from curious_bench.tasks import base
+
+    for task_id in ("ModularFetch-1A-v2", "PointPush-Standin-v1"):
+        env = tasks.make(task_id)
+        assert isinstance(env, base.ModularEnv) and isinstance(env, Env)
+        state = jax.jit(env.reset)(jax.random.key(0))
+        assert isinstance(state, State) and state.obs.shape == (env.observation_size,)
