@@ -8,7 +8,6 @@
   selectors  module selectors as (init, probs, update, diagnostics) pure functions
   train      make_train(env, config, agent, perturbation) -> Trainer: init(key) and
              run(state, n_epochs), the whole run as one XLA program
-  standin    a cheap pure-JAX task with the real env's interface, for fast learner tests
   agents     frozen agent configs and their registry (curious, muvfa-random, ...)
   example_competence   an agent added from outside the core (docs/agents.md: "Adding an agent")
 """

@@ -106,3 +106,27 @@ def test_the_layer_checker_finds_an_upward_import():
     assert upward_imports(graph) == [
         "curious_bench.tasks.modules -> curious_bench.baselines.replay",
         "curious_bench.tasks.modules -> curious_bench.runner"]
+
+
+FOLDERS = ("core", "tasks", "baselines")  # installed only under curious_bench
+
+
+def bare_folder_imports(path: pathlib.Path) -> list[str]:
+    """Imports of a layer folder by its bare name (`from baselines import train`): it works
+    only from the repository root, and loads a second copy of the modules beside the
+    installed `curious_bench.baselines`."""
+    found = []
+    for node in _imports(ast.parse(path.read_text())):
+        names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                 else [node.module or ""] if not node.level else [])
+        found += [f"{path.relative_to(ROOT)}: {n}" for n in names
+                  if n.split(".")[0] in FOLDERS]
+    return found
+
+
+def test_no_file_imports_a_layer_folder_by_its_bare_name():
+    files = [p for folder in ("curious_bench", *FOLDERS, "tests", "benchmarks", "examples",
+                              "tools", "docs")
+             for p in (ROOT / folder).rglob("*.py")]
+    assert len(files) > 50
+    assert [hit for p in files for hit in bare_folder_imports(p)] == []

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from baselines import train as tr
+from curious_bench.baselines import train as tr
 from curious_bench.tasks import contract, scene, standin
 from curious_bench.tasks import modules as mod
 
