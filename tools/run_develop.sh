@@ -1,18 +1,22 @@
 #!/bin/sh
 # The develop protocol v1 (notes/2026-12-18-develop.md) in seed groups of 4, 4 and 2, one cell
-# at a time, so that each cell fits a working session; resumable (finished trials are skipped,
-# an interrupted cell resumes from its checkpoint). COMMIT=1 commits the store after each cell.
+# at a time, so that each cell fits a working session: curious and muvfa-random (the primary
+# comparison) for every group first, her-flat after. Resumable (finished trials are skipped, an
+# interrupted cell resumes from its checkpoint). COMMIT=1 commits the store after each cell.
 set -e
 store=leaderboard/develop/results.sqlite
 mkdir -p leaderboard/develop
-for seeds in "0 1 2 3" "4 5 6 7" "8 9"; do
-  for agent in curious muvfa-random her-flat; do
-    # shellcheck disable=SC2086  # the seeds are separate arguments
-    curious-bench run --protocol develop --agent "$agent" --seeds $seeds --store "$store" \
-      --work-dir results/develop
-    if [ -n "$COMMIT" ] && [ -n "$(git status --porcelain -- "$store")" ]; then
-      git add -- "$store"
-      git commit -q -m "develop v1: $agent, seeds $seeds finished" -- "$store"
-    fi
+for pass in "curious muvfa-random" "her-flat"; do
+  for seeds in "0 1 2 3" "4 5 6 7" "8 9"; do
+    for agent in $pass; do
+      # shellcheck disable=SC2086  # the seeds are separate arguments
+      curious-bench run --protocol develop --agent "$agent" --seeds $seeds --store "$store" \
+        --work-dir results/develop
+      if [ -n "$COMMIT" ] && [ -n "$(git status --porcelain -- "$store")" ]; then
+        git add -- "$store"
+        git commit -q -m "develop v1: $agent, seeds $seeds finished" -- "$store" \
+          || echo "run_develop: the commit of $store failed; the next cell retries it"
+      fi
+    done
   done
 done
