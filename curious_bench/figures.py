@@ -105,7 +105,9 @@ def developmental(groups: dict[str, list[Trial]], title: str, path: pathlib.Path
                 ax.text(0.5, 0.5, "not recorded by this agent", ha="center", va="center",
                         transform=ax.transAxes, fontsize=9, color="gray")
                 continue
-            mean = np.nanmean(np.stack(runs), axis=0)
+            runs = np.stack(runs)  # (seeds, epochs, modules); NaN where not evaluated
+            seen = np.isfinite(runs).sum(axis=0)
+            mean = np.where(seen > 0, np.nansum(runs, axis=0) / np.maximum(seen, 1), np.nan)
             for name, curve in _module_lines(mean, trials[0].module_names, trials[0].achievable):
                 ax.plot(steps, curve, label=name)
             ax.legend(fontsize=7)

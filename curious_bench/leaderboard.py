@@ -545,15 +545,18 @@ def _developing(agents: dict[str, list[Trial]]) -> bool:
 
 
 def order_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
-    """Per task with several achievable modules and per agent: in how many seeds the modules
-    first reached 0.5 and 0.9 in each order (SPEC finding 1: the developmental order)."""
+    """Per task with several achievable modules and per agent, for each protocol's latest
+    version: in how many seeds the modules first reached 0.5 and 0.9 in each order (SPEC
+    finding 1: the developmental order)."""
     by_task: dict[Key, dict[str, list[Trial]]] = defaultdict(dict)
+    latest: dict[str, int] = {}
     for key, members in groups.items():
         by_task[key._replace(agent="")][key.agent] = members
+        latest[key.protocol] = max(latest.get(key.protocol, key.version), key.version)
     lines = []
     for where, agents in sorted(by_task.items()):
-        if not _developing(agents):
-            continue
+        if not _developing(agents) or where.version != latest[where.protocol]:
+            continue  # as the headlines: older versions stay in the full table only
         lines += [f"### {where.task} ({where.protocol} v{where.version}, budget {where.budget})",
                   ""]
         header = ["agent", *(f"order to {h}" for h in stats.COMPETENCE_THRESHOLDS)]
