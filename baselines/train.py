@@ -27,31 +27,44 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from curious_bench.core.errors import UserError
+
 from . import agents, goal_layouts, learners, replay
 from . import selectors as sel
 
 
+def _budget(default: int, help: str):
+    """A budget field; `help` is what the CLI shows for its override (`--n-envs`, ...)."""
+    return dataclasses.field(default=default, metadata={"help": help})
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    n_envs: int = 2  # exploration rollouts per cycle (Baselines: rollout_batch_size per worker)
-    n_epochs: int = 50
-    cycles_per_epoch: int = 10
-    n_updates: int = 40  # DDPG updates per cycle
-    batch_size: int = 256
-    buffer_episodes: int = 20_000  # 1e6 transitions at T = 50, as Baselines
-    n_eval: int = 10  # noise-free episodes per epoch, spread evenly over achievable modules
-    her_k: int = 4  # HER "future" ratio: relabel probability 1 - 1/(1+k)
+    """A training budget. Validated here, the one place: a bad value raises `UserError`
+    (one line at the CLI), whoever built it."""
+
+    n_envs: int = _budget(2, "exploration rollouts per cycle (Baselines: rollout_batch_size per "
+                             "worker)")
+    n_epochs: int = _budget(50, "epochs")
+    cycles_per_epoch: int = _budget(10, "cycles per epoch")
+    n_updates: int = _budget(40, "learner updates per cycle")
+    batch_size: int = _budget(256, "the minibatch size (must fit in the buffer's transitions)")
+    buffer_episodes: int = _budget(20_000, "the replay buffer in episodes (20 000: 1e6 "
+                                           "transitions at T = 50, as Baselines)")
+    n_eval: int = _budget(10, "noise-free evaluation episodes per epoch, spread evenly over "
+                              "the achievable modules")
+    her_k: int = _budget(4, "HER 'future' ratio: relabel probability 1 - 1/(1+k)")
 
     def __post_init__(self):
         for name in ("n_envs", "n_epochs", "cycles_per_epoch", "n_updates", "batch_size",
                      "buffer_episodes", "n_eval"):
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+                raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.her_k < 0:  # 0 is no relabelling; a negative ratio has no relabel probability
-            raise ValueError(f"her_k must be >= 0, got {self.her_k}")
+            raise UserError(f"her_k must be >= 0, got {self.her_k}")
         if self.n_envs > self.buffer_episodes:
-            raise ValueError(f"buffer_episodes ({self.buffer_episodes}) must hold at least one "
-                             f"cycle's n_envs ({self.n_envs}) episodes")
+            raise UserError(f"buffer_episodes ({self.buffer_episodes}) must hold at least one "
+                            f"cycle's n_envs ({self.n_envs}) episodes")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,9 +82,9 @@ class SensorPerturbation:
 
     def __post_init__(self):
         if self.after_epochs < 0:
-            raise ValueError(f"perturbation after_epochs must be >= 0, got {self.after_epochs}")
+            raise UserError(f"perturbation after_epochs must be >= 0, got {self.after_epochs}")
         if len(self.offset) != 3:
-            raise ValueError(f"perturbation offset must have 3 coordinates, got {self.offset}")
+            raise UserError(f"perturbation offset must have 3 coordinates, got {self.offset}")
 
     def obs_offset(self, env) -> np.ndarray:
         names = list(env.config.module_names)

@@ -11,13 +11,14 @@ traceback.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import pathlib
 import re
 import shlex
 import signal
 import sys
 import threading
-from typing import Literal
+from typing import Annotated, Literal
 
 import tyro
 
@@ -61,6 +62,59 @@ def _signals_raise_interrupted():
             signal.signal(s, handler)
 
 
+def _budget_overrides() -> type:
+    """The `--n-envs`, `--n-epochs`, ... flags: one optional field per field of `TrainConfig`,
+    built from TrainConfig itself (its help texts included), so the flags cannot drift from
+    the budget. A given field overrides the protocol's; TrainConfig validates the result."""
+    from curious_bench.baselines.train import TrainConfig
+
+    return dataclasses.make_dataclass("BudgetOverrides", [
+        (f.name, Annotated[int | None, tyro.conf.arg(help=f"override: {f.metadata['help']}")],
+         dataclasses.field(default=None)) for f in dataclasses.fields(TrainConfig)],
+        frozen=True)
+
+
+BudgetOverrides = _budget_overrides()
+
+
+def given(overrides) -> dict:
+    """The fields of a BudgetOverrides that were given."""
+    return {k: v for k, v in dataclasses.asdict(overrides).items() if v is not None}
+
+
+@dataclasses.dataclass(frozen=True)
+class ExecutorOptions:
+    """Where cells run: in this process, or on a Ray cluster."""
+
+    executor: Literal["local", "ray"] = "local"
+    """local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]')."""
+    address: str | None = None
+    """the Ray cluster: auto (this machine joined it; the default), HOST:PORT, or local."""
+    max_retries: int = 2
+    """with ray: retries of a cell whose task raised or whose worker died."""
+    num_cpus: float = 1
+    """with ray: CPUs each cell reserves (XLA itself uses every core of its node)."""
+    num_gpus: float = 0
+    """with ray: GPUs each cell reserves (a fraction shares a card)."""
+
+    def check(self) -> None:
+        """A one-line error for a value below zero (tyro would box an error raised while it
+        builds the options, so they are checked here, before anything is created)."""
+        check_at_least(0, max_retries=self.max_retries, num_cpus=self.num_cpus,
+                       num_gpus=self.num_gpus)
+
+    def build(self):
+        from curious_bench import executors
+
+        return executors.get_executor(self.executor, self.address, max_retries=self.max_retries,
+                                      num_cpus=self.num_cpus, num_gpus=self.num_gpus)
+
+
+# The options groups appear in --help under their own titles, with their flags unprefixed.
+Budget = Annotated[BudgetOverrides, tyro.conf.OmitArgPrefixes, tyro.conf.arg(name="budget")]
+Executor = Annotated[ExecutorOptions, tyro.conf.OmitArgPrefixes, tyro.conf.arg(name="executor")]
+
+
 def _check_dir_writable(path: pathlib.Path, what: str) -> None:
     from curious_bench import leaderboard  # imports matplotlib: only when a command needs it
 
@@ -89,25 +143,14 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
     seeds = base.seeds if seeds is None else tuple(seeds)
     if not seeds:
         raise CliError("zero seeds: a run needs at least one seed")
-    budget = {k: v for k, v in budget.items() if v is not None}
-    try:
-        return base.cells(tasks, agents, seeds, **budget)
-    except UserError:  # a cell's own validation: already one line for the user
-        raise
-    except ValueError as e:  # TrainConfig's own rules (e.g. the buffer must hold one cycle)
-        raise CliError(f"bad budget override: {e}") from None
+    return base.cells(tasks, agents, seeds, **budget)  # TrainConfig validates the budget
 
 
 def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
         agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
         n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
-        executor: Literal["local", "ray"] = "local", address: str | None = None,
-        max_retries: int = 2, num_cpus: float = 1, num_gpus: float = 0,
-        chunk_epochs: int | None = None, n_epochs: int | None = None,
-        cycles_per_epoch: int | None = None, n_updates: int | None = None,
-        n_envs: int | None = None, batch_size: int | None = None,
-        buffer_episodes: int | None = None, n_eval: int | None = None,
-        host_devices: int = 1) -> None:
+        chunk_epochs: int | None = None, host_devices: int = 1,
+        budget: Budget = BudgetOverrides(), pool: Executor = ExecutorOptions()) -> None:
     """Run a protocol (every task x agent x seed), or a part of it, into the results store.
 
     Finished trials already in the store are skipped; unfinished cells resume from their last
@@ -126,48 +169,34 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
         n_seeds: seeds 0..n-1 instead of the protocol's.
         store: the SQLite results store (created if missing; a foreign file is refused).
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/.
-        executor: local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]').
-        address: the Ray cluster: auto (this machine joined it; the default), HOST:PORT, or
-            local.
-        max_retries: with ray: retries of a cell whose task raised or whose worker died.
-        num_cpus: with ray: CPUs each cell reserves (XLA itself uses every core of its node).
-        num_gpus: with ray: GPUs each cell reserves (a fraction shares a card).
         chunk_epochs: epochs per jitted call (checkpoints and progress between chunks; default:
             the protocol's, 10 for paper and 1 otherwise).
-        n_epochs: override the protocol's epochs (the run is then "<protocol>-custom-<hash>").
-        cycles_per_epoch: override cycles per epoch.
-        n_updates: override DDPG updates per cycle.
-        n_envs: override exploration rollouts per cycle.
-        batch_size: override the minibatch size (must fit in the buffer's transitions).
-        buffer_episodes: override the replay buffer size in episodes.
-        n_eval: override evaluation rollouts per epoch.
+        budget: fields of the protocol's budget to override (a run with any is then
+            "<protocol>-custom-<hash>").
+        pool: where the cells run.
         host_devices: with local: CPU devices XLA splits a cell's seeds over (1: one device, as
             every committed result; 2 on 2 cores trains 5 seeds about 1.4x faster, with other
             float rounding: the same trials, not the same bits, see docs/performance.md).
     """
-    from curious_bench import executors, runner, seed_sharding
     from curious_bench import protocol as proto
+    from curious_bench import runner, seed_sharding
     from curious_bench.store import Store
 
-    budget = dict(n_epochs=n_epochs, cycles_per_epoch=cycles_per_epoch, n_updates=n_updates,
-                  n_envs=n_envs, batch_size=batch_size, buffer_episodes=buffer_episodes,
-                  n_eval=n_eval)
-    check_at_least(1, chunk_epochs=chunk_epochs, host_devices=host_devices, **budget)
-    check_at_least(0, max_retries=max_retries, num_cpus=num_cpus, num_gpus=num_gpus)
-    if host_devices != 1 and executor != "local":
+    check_at_least(1, chunk_epochs=chunk_epochs, host_devices=host_devices)
+    pool.check()
+    if host_devices != 1 and pool.executor != "local":
         raise CliError("--host-devices applies to the local executor")
     seed_sharding.request_host_devices(host_devices)
-    cells = select_cells(protocol, task, agent, seeds, n_seeds, budget)
+    cells = select_cells(protocol, task, agent, seeds, n_seeds, given(budget))
     if chunk_epochs is None:
         chunk_epochs = proto.get_protocol(protocol).chunk_epochs
-    pool = executors.get_executor(executor, address, max_retries=max_retries,
-                                  num_cpus=num_cpus, num_gpus=num_gpus)
+    executor = pool.build()
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
     _check_dir_writable(pathlib.Path(store).parent, "the store's directory")
     enable_compile_cache()
-    with Store(store) as db, contextlib.closing(pool):
+    with Store(store) as db, contextlib.closing(executor):
         try:
-            runner.run_cells(cells, db, work_dir, pool, chunk_epochs=chunk_epochs)
+            runner.run_cells(cells, db, work_dir, executor, chunk_epochs=chunk_epochs)
         except Interrupted as e:
             ids = [proto.trial_id(c, s) for c in cells for s in c.seeds]
             ended = len(db.ended(ids))
@@ -201,9 +230,7 @@ def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "results/leaderboard"
 
 
 def scaling(study: str = "reduced", store: str | None = None, out: str | None = None,
-            work_dir: str = DEFAULT_WORK_DIR, executor: Literal["local", "ray"] = "local",
-            address: str | None = None, max_retries: int = 2, num_cpus: float = 1,
-            num_gpus: float = 0) -> None:
+            work_dir: str = DEFAULT_WORK_DIR, pool: Executor = ExecutorOptions()) -> None:
     """The scaling study: results and cost against the number of modules, in two series
     (4 achievable modules + distractors; achievable modules from more cubes). Finished cells
     in the store are skipped; then the tables and figures are (re)written.
@@ -216,23 +243,17 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
         out: the output directory (default: leaderboard/scaling/<study>/).
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/ (on a cluster: a path
             every node can reach, so a retried cell resumes).
-        executor: local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]').
-        address: the Ray cluster: auto (this machine joined it; the default), HOST:PORT, or
-            local.
-        max_retries: with ray: retries of a cell whose task raised or whose worker died.
-        num_cpus: with ray: CPUs each cell reserves (XLA itself uses every core of its node).
-        num_gpus: with ray: GPUs each cell reserves (a fraction shares a card).
+        pool: where the cells run.
     """
     from curious_bench import scaling as scaling_study
 
     spec = scaling_study.get_study(study)  # unknown study: one-line ValueError
-    check_at_least(0, max_retries=max_retries, num_cpus=num_cpus, num_gpus=num_gpus)
+    pool.check()
     out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
     _check_dir_writable(out_dir, "output directory")
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
     enable_compile_cache()
-    paths = scaling_study.main(study, store, str(out_dir), work_dir, executor, address,
-                               max_retries, num_cpus, num_gpus,
+    paths = scaling_study.main(study, store, str(out_dir), work_dir, pool.build(),
                                command=f"curious-bench scaling --study {study}")
     for path in paths:
         print(path)

@@ -323,21 +323,16 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
 
 
 def main(study: str = "reduced", store: str | None = None, out: str | None = None,
-         work_dir: str = "runs", executor: str = "local", address: str | None = None,
-         max_retries: int = 2, num_cpus: float = 1, num_gpus: float = 0,
-         command: str = "") -> list[pathlib.Path]:
-    """Run a scaling study (skipping finished cells), then write its tables and figures.
-    Defaults: out = leaderboard/scaling/<study>/, store = <out>/records.sqlite."""
+         work_dir: str = "runs", executor=None, command: str = "") -> list[pathlib.Path]:
+    """Run a scaling study (skipping finished cells) on `executor` (default: this process),
+    then write its tables and figures. Defaults: out = leaderboard/scaling/<study>/, store =
+    <out>/records.sqlite."""
     spec = get_study(study)
     out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
     out_dir.mkdir(parents=True, exist_ok=True)
-    from curious_bench.executors import get_executor
-
-    ex = get_executor(executor, address, max_retries=max_retries, num_cpus=num_cpus,
-                      num_gpus=num_gpus)
     try:
         with Store(store or out_dir / "records.sqlite") as db:
-            run(spec, db, work_dir, ex)
+            run(spec, db, work_dir, executor)
             return write_outputs(spec, db, out_dir, command)
     finally:
-        getattr(ex, "close", lambda: None)()
+        getattr(executor, "close", lambda: None)()

@@ -6,6 +6,7 @@ and reruns it; every test then reads that one store (JAX's persistent compile ca
 the subprocess, makes reruns of this file fast).
 """
 
+import dataclasses
 import os
 import pathlib
 import signal
@@ -143,7 +144,10 @@ def test_smoke_end_to_end_leaderboard(smoke_run):
         assert agent in html
     assert "baseline" in md  # muvfa-random is marked as the baseline
     figures = sorted((out / "figures").glob("*.png"))
-    assert len(figures) == 1 + len(agents.list_agents())  # curves + one per-module run each
+    # learning curves, the per-module means over seeds (the stand-in has two achievable
+    # modules, so a developmental order), and one per-module run of each agent
+    assert len(figures) == 2 + len(agents.list_agents())
+    assert len([f for f in figures if f.name.endswith("_development.png")]) == 1
     for fig in figures:
         assert f'src="figures/{fig.name}"' in html and fig.stat().st_size > 1000
         assert f"](figures/{fig.name})" in md  # the markdown page shows them too
@@ -183,10 +187,22 @@ def test_bad_run_inputs(capsys, tmp_path):
 @pytest.mark.parametrize("value", ["0", "-3"])
 def test_every_budget_override_below_one_is_one_line_and_creates_nothing(capsys, tmp_path, flag,
                                                                          value):
+    # A budget field is validated by TrainConfig itself (it names the field); the run's own
+    # flags by the CLI (it names the flag).
     store = ["--store", str(tmp_path / "r.sqlite"), "--work-dir", str(tmp_path / "w")]
+    field = flag.removeprefix("--").replace("-", "_")
+    name = flag if flag in ("--chunk-epochs", "--host-devices") else field
     _one_line_error(capsys, ["run", "--protocol", "smoke", flag, value, *store],
-                    f"{flag} must be >= 1, got {value}")
+                    f"{name} must be >= 1, got {value}")
     assert not (tmp_path / "r.sqlite").exists() and not (tmp_path / "w").exists()
+
+
+def test_the_budget_flags_are_trainconfigs_fields():
+    from curious_bench.baselines.train import TrainConfig
+
+    assert ([f.name for f in dataclasses.fields(cli.BudgetOverrides)]
+            == [f.name for f in dataclasses.fields(TrainConfig)])
+    assert cli.given(cli.BudgetOverrides(n_epochs=3, her_k=0)) == {"n_epochs": 3, "her_k": 0}
 
 
 @pytest.mark.parametrize("flag", ["--max-retries", "--num-cpus", "--num-gpus"])

@@ -94,7 +94,10 @@ def test_smoke_study_on_ray_gives_the_local_table(executor, tmp_path):
         assert all(r["env_steps_per_s"] > 0 and r["compile_s"] > 0 for r in ray_cost)
         assert scaling.run(study, remote, str(tmp_path / "work_ray"), executor) == []
         paths = scaling.write_outputs(study, remote, tmp_path / "out")
-        assert len(paths) == 6 and all(p.stat().st_size > 0 for p in paths)
+        assert sorted(p.name for p in paths) == ["cost.csv", "cost.md", "cost.png",
+                                                 "growth.csv", "results.csv", "results.md",
+                                                 "results.png"]
+        assert all(p.stat().st_size > 0 for p in paths)
 
 
 def test_a_failed_task_is_retried(executor, tmp_path):
