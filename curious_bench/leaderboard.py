@@ -594,10 +594,11 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
                          + (f" for protocol {protocol!r}" if protocol else "")
                          + (f" with seeds {sorted(seeds)}" if seeds is not None else ""))
     rows = build_rows(trials, baseline, failed)  # refuses repeated seeds before writing
-    images = _figures(group(trials), out_dir) if with_figures else []
+    groups = group(trials)
+    images = _figures(groups, out_dir) if with_figures else []
     paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
              "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}
-    paths["md"].write_text(to_markdown(rows, baseline, images, order_markdown(group(trials))))
+    paths["md"].write_text(to_markdown(rows, baseline, images, order_markdown(groups)))
     paths["csv"].write_text(to_csv(rows))
     paths["html"].write_text(to_html(rows, baseline, images))
     paths["records"].write_text(records_csv(trials))
