@@ -20,13 +20,22 @@ IDENTITY_VERSION = 1
 _ADDED = "curious_bench.added_field"
 
 
-def added_field(default: Any, *, legacy: Any = None) -> Any:
+def added_field(default: Any, *, legacy: Any = None, **metadata: Any) -> Any:
     """A dataclass field added to a config after trials exist (see the module docstring);
-    `legacy` (default: `default`) is the value that reproduces the behaviour before it."""
+    `legacy` (default: `default`) is the value that reproduces the behaviour before it;
+    `metadata` is the field's other metadata (a CLI help text, say)."""
     return dataclasses.field(default=default,
-                             metadata={_ADDED: default if legacy is None else legacy})
+                             metadata={**metadata, _ADDED: default if legacy is None else legacy})
 
 
 def in_identity(obj: Any, f: dataclasses.Field) -> bool:
     """Whether field `f` of dataclass instance `obj` belongs in its resolved config."""
     return not (_ADDED in f.metadata and getattr(obj, f.name) == f.metadata[_ADDED])
+
+
+def identity_repr(obj: Any) -> str:
+    """`repr(obj)` as it read before its added fields existed: those at their legacy values left
+    out (records written by older code hold such reprs)."""
+    fields = ", ".join(f"{f.name}={getattr(obj, f.name)!r}" for f in dataclasses.fields(obj)
+                       if f.repr and in_identity(obj, f))
+    return f"{type(obj).__name__}({fields})"

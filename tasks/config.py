@@ -86,6 +86,12 @@ def achievable_task(n_modules: int, n_distractors: int = 0, **kwargs) -> TaskCon
                       modules=modules + mod.distractor_modules(n_distractors), **kwargs)
 
 
+def single_module_task(module: mod.Module, **kwargs) -> TaskConfig:
+    """One cube module alone, with the cubes it needs: a learnability task (is this module
+    learnable at all, and at what cost?), without other modules competing for updates."""
+    return TaskConfig(n_cubes=max(module.cube, module.target) + 1, modules=(module,), **kwargs)
+
+
 def push_task(n_push: int, n_distractors: int = 0, **kwargs) -> TaskConfig:
     """Reach, Push of each of `n_push` cubes, plus `n_distractors` distractor modules: the cube
     modules a CPU budget can learn (Pick&Place and Stack need far more; docs/results.md)."""

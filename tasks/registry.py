@@ -7,7 +7,7 @@ from typing import Callable
 
 from curious_bench.core.registry import lookup
 
-from .config import TaskConfig, achievable_task, paper_task, push_task
+from .config import TaskConfig, achievable_task, paper_task, push_task, single_module_task
 from .fetch_arm import ModularFetchArm
 from .modules import Kind, Module
 from .scene import PHYSICS_V1, PHYSICS_V2
@@ -52,6 +52,13 @@ def _fetch_stems() -> dict[str, Callable[..., TaskConfig]]:
     # Series (d): Reach and Push of p cubes, plus d distractor modules; the develop tier's task
     # is R2P4D (Reach, push0, push1 and 4 distractors: 7 modules, 2 cubes in reach).
     stems["R2P4D"] = lambda **kw: push_task(2, n_distractors=4, **kw)
+    # Series (e): one cube module alone, for the learnability protocols: Push(cube 0),
+    # Pick&Place(cube 0) with every goal in the air (the original's), and with half of its goals
+    # on the table (T50, as gym's FetchPickAndPlace).
+    stems["Push0"] = lambda **kw: single_module_task(Module(Kind.PUSH, 0), **kw)
+    stems["PickPlace0"] = lambda **kw: single_module_task(Module(Kind.PICK_PLACE, 0), **kw)
+    stems["PickPlace0T50"] = lambda **kw: single_module_task(Module(Kind.PICK_PLACE, 0),
+                                                             table_goal_p=0.5, **kw)
     return stems
 
 
@@ -71,7 +78,8 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    # Latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D; then -v1; stand-ins.
+    # Latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D, Push0, PickPlace0,
+    # PickPlace0T50; then -v1; stand-ins.
     return list(TASKS)
 
 

@@ -41,8 +41,26 @@ def test_every_version_keeps_its_ids_and_only_the_physics_differs():
     assert scene.PHYSICS_V2 == scene.PhysicsSettings(0.01, 4, 4, 2, impratio=0.5)
     assert registry.PHYSICS_VERSIONS[registry.LATEST_VERSION] == scene.PhysicsSettings()
     assert ids[0] == tasks.fetch_id("4M") and registry.LATEST_VERSION == 2
-    # Every stem at every version: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D.
-    assert len([i for i in ids if i.endswith("-v1") and i.startswith("ModularFetch")]) == 42
+    # Every stem at every version: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D, Push0,
+    # PickPlace0, PickPlace0T50.
+    assert len([i for i in ids if i.endswith("-v1") and i.startswith("ModularFetch")]) == 45
+
+
+@pytest.mark.parametrize("stem, record", [
+    ("Push0", "learnability_push0.json"), ("PickPlace0", "learnability_pickplace0.json"),
+    ("PickPlace0T50", "learnability_pickplace0_table50.json")])
+def test_single_module_tasks_are_the_learnability_records_tasks(stem, record):
+    """The registered single-module tasks are the tasks the legacy learnability records ran on
+    (their JSON holds the TaskConfig's repr of its day, without the fields added since), so new
+    runs of them continue those records."""
+    import json
+    import pathlib
+
+    from curious_bench.core.identity import identity_repr
+
+    path = pathlib.Path(__file__).parents[1] / "leaderboard" / "legacy" / "learnability" / record
+    config = tasks.task_config(tasks.fetch_id(stem))
+    assert json.loads(path.read_text())["task"] in (repr(config), identity_repr(config))
 
 
 def test_impossible_physics_settings_raise_value_error():
