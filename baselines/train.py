@@ -28,6 +28,7 @@ import numpy as np
 from flax import struct
 
 from curious_bench.core.errors import UserError
+from curious_bench.core.identity import added_field
 
 from . import agents, goal_layouts, learners, replay
 from . import selectors as sel
@@ -54,6 +55,11 @@ class TrainConfig:
     n_eval: int = _budget(10, "noise-free evaluation episodes per epoch, spread evenly over "
                               "the achievable modules")
     her_k: int = _budget(4, "HER 'future' ratio: relabel probability 1 - 1/(1+k)")
+    # Added for the learnability protocols; None (every earlier trial) runs all n_epochs.
+    stop_at: float | None = added_field(
+        None, help="end a seed's trial once its mean eval success has reached this level in "
+        "two epochs in a row (one evaluation is noisy; the second shows it held); the cell "
+        "runs until every seed has, or n_epochs")
 
     def __post_init__(self):
         for name in ("n_envs", "n_epochs", "cycles_per_epoch", "n_updates", "batch_size",
@@ -62,6 +68,8 @@ class TrainConfig:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.her_k < 0:  # 0 is no relabelling; a negative ratio has no relabel probability
             raise UserError(f"her_k must be >= 0, got {self.her_k}")
+        if self.stop_at is not None and not 0.0 < self.stop_at <= 1.0:
+            raise UserError(f"stop_at must be in (0, 1], got {self.stop_at}")
         if self.n_envs > self.buffer_episodes:
             raise UserError(f"buffer_episodes ({self.buffer_episodes}) must hold at least one "
                             f"cycle's n_envs ({self.n_envs}) episodes")

@@ -18,6 +18,7 @@ import shlex
 import signal
 import sys
 import threading
+import typing
 from typing import Annotated, Literal
 
 import tyro
@@ -68,8 +69,10 @@ def _budget_overrides() -> type:
     the budget. A given field overrides the protocol's; TrainConfig validates the result."""
     from curious_bench.baselines.train import TrainConfig
 
+    hints = typing.get_type_hints(TrainConfig)
     return dataclasses.make_dataclass("BudgetOverrides", [
-        (f.name, Annotated[int | None, tyro.conf.arg(help=f"override: {f.metadata['help']}")],
+        (f.name, Annotated[hints[f.name] | None,
+                           tyro.conf.arg(help=f"override: {f.metadata['help']}")],
          dataclasses.field(default=None)) for f in dataclasses.fields(TrainConfig)],
         frozen=True)
 

@@ -73,6 +73,8 @@ class CellResult:
     resumed_from_epoch: int
     # Per seed: the first epoch (1-based) whose parameters or losses were not finite, or None.
     failed_epoch: tuple[int | None, ...] = ()
+    # Per seed: the epoch its trial ended at by the budget's `stop_at`, or None (all epochs).
+    stopped_epoch: tuple[int | None, ...] = ()
 
 
 def failed_epochs(records: dict[str, np.ndarray]) -> tuple[int | None, ...]:
@@ -81,6 +83,26 @@ def failed_epochs(records: dict[str, np.ndarray]) -> tuple[int | None, ...]:
     epochs = np.asarray(records["epoch"])
     return tuple(int(epochs[i, np.argmin(row)]) if not row.all() else None
                  for i, row in enumerate(finite))
+
+
+def stopped_epochs(records: dict[str, np.ndarray],
+                   stop_at: float | None) -> tuple[int | None, ...]:
+    """Per seed, the epoch (as stored) at which its mean eval success had reached `stop_at` in
+    two epochs in a row, where its trial ends; None if it has not (or there is no `stop_at`).
+    Per seed, so that a trial's records never depend on the seeds it was vmapped with."""
+    if not records:
+        return ()
+    reached = np.asarray(records["eval_success_mean"]) >= (np.inf if stop_at is None else stop_at)
+    held = reached[:, 1:] & reached[:, :-1]  # (seeds, epochs - 1): epoch e + 1 and the one before
+    epochs = np.asarray(records["epoch"])
+    return tuple(int(epochs[i, 1 + np.argmax(row)]) if row.any() else None
+                 for i, row in enumerate(held))
+
+
+def _all_ended(records: dict[str, np.ndarray], stop_at: float | None) -> bool:
+    """Every seed has diverged or reached `stop_at`: what is left would train nothing stored."""
+    return bool(records) and all(f is not None or s is not None for f, s in
+                                 zip(failed_epochs(records), stopped_epochs(records, stop_at)))
 
 
 def seed_keys(seeds: tuple[int, ...]) -> jax.Array:
@@ -242,7 +264,8 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     with _progress(Console(stderr=True)) if show_progress else _NoProgress() as bar:
         task = bar.add_task(f"{cell.task_id} {cell.agent_name} x{len(cell.seeds)}", total=total,
                             completed=done, success="-")
-        while done < total:
+        stop_at = cell.train.stop_at
+        while done < total and not _all_ended(records, stop_at):
             n = min(chunk_epochs, total - done)
             state, new = programs(state, n)
             jax.block_until_ready(state)
@@ -257,8 +280,6 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
                 on_chunk(records, wall)
             success = float(np.nanmean(records["eval_success_mean"][:, -1]))
             bar.update(task, completed=done, success=f"{success:.2f}")
-            if all(e is not None for e in failed_epochs(records)):
-                break  # every seed diverged: what is left would train NaNs
     return CellResult(
         cell=cell, cell_id=cid, trial_ids=tuple(trial_id(cell, s) for s in cell.seeds),
         records=records, epoch_wall=wall, wall_time=prior_wall + time.perf_counter() - start,
@@ -266,7 +287,8 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
         peak_memory=peak_memory(), versions=library_versions(), device=device_description(),
         module_names=tuple(m.name for m in env.config.modules),
         achievable=tuple(bool(a) for a in np.asarray(env.modules.achievable)),
-        resumed_from_epoch=resumed_from, failed_epoch=failed_epochs(records))
+        resumed_from_epoch=resumed_from, failed_epoch=failed_epochs(records),
+        stopped_epoch=stopped_epochs(records, cell.train.stop_at))
 
 
 class _NoProgress:
@@ -306,9 +328,13 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
                   env_steps=result.env_steps, peak_memory=result.peak_memory)
     trials = [{**row, **shared} for row in trial_rows(result.cell)]
     failed = result.failed_epoch or (None,) * len(trials)
+    stopped = result.stopped_epoch or (None,) * len(trials)
     for row, epoch in zip(trials, failed):
         if epoch is not None:  # stored as failed, with its records up to that epoch
             row.update(status="failed", failed_epoch=epoch)
+    # A trial's records end where it failed or stopped, whichever came first.
+    last = [min((e for e in pair if e is not None), default=None)
+            for pair in zip(failed, stopped)]
     # The driver's ids name both tables; a worker that resolved the cell to other ids (another
     # agent registry or package version) is refused rather than stored under two names.
     ids = tuple(row["trial_id"] for row in trials)
@@ -322,8 +348,10 @@ def result_rows(result: CellResult) -> tuple[list[dict], list[dict]]:
     epochs = []
     for i, tid in enumerate(ids):
         for e in range(rec["epoch"].shape[1]):
-            if failed[i] is not None and rec["epoch"][i, e] > failed[i]:
+            if last[i] is not None and rec["epoch"][i, e] > last[i]:
                 break
+            if stopped[i] is not None:  # its env steps: where it stopped
+                trials[i]["env_steps"] = int(rec["env_steps"][i, e])
             row = dict(trial_id=tid, epoch=int(rec["epoch"][i, e]),
                        env_steps=int(rec["env_steps"][i, e]),
                        wall_time=float(result.epoch_wall[e]),
