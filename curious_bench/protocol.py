@@ -9,6 +9,8 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
     quick  a CPU user's hour: the 4-module task, and Reach among 15 distractors; 5 seeds
     allocation  Reach among 15 distractors with 8 self-evaluations per module and epoch: does
            selection put the updates where the learnable module is (finding 2); 10 seeds
+    develop  cube modules on a CPU: Reach, Push of 2 cubes and 4 distractors, small learner
+    learnability, learnability-small  one cube module alone, to 0.9 (the budget's stop_at)
     paper  SPEC §3: 10 seeds at the original budget, batch 4 864 (GPU or cluster)
 
 A scaling study is a protocol too, one whose tasks are the points of two series (`Point`:
@@ -37,7 +39,9 @@ STANDIN_TASK = "PointPush-Standin-v1"
 # Budgets in one place. The CPU tiers are sized from two measured costs on a 2-core CPU: the
 # learner does about 70 000 sample-updates/s (compute-bound) and training physics about 3 500
 # (2 cubes) to 5 500 (1 cube) env steps/s. Reach needs about 1e5 sample-updates alone, Push about
-# 1e8 (benchmarks/learnability.py), so a CPU tier can teach Reach-level modules, never Push.
+# 1e8 with the original learner at batch 4 864 and 1.3e7 with the `small` preset (the
+# learnability protocols, leaderboard/legacy/learnability/), so only a tier with that preset
+# (develop) can teach Push on a CPU.
 # Module selection then matters only if the selector sees enough self-evaluations of the module
 # being learned: `tier_summary` reports them per module and epoch next to the sample-updates per
 # env step, for the tier table (docs/running.md).
@@ -71,6 +75,19 @@ BUDGETS: dict[str, TrainConfig] = {
     # 2, so seeds 0-3, 4-7 and 8-9 take about 1.97 h per agent (notes/2026-12-18-develop.md).
     "develop": TrainConfig(n_envs=16, n_epochs=40, cycles_per_epoch=50, n_updates=40,
                            batch_size=256, buffer_episodes=20_000, n_eval=60),
+    # learnability v1: one module alone at the original's learner budget (its 19 workers: 38
+    # episodes and 40 updates at batch 4 864 per cycle, 50 cycles; 95 000 env steps and 9.7e6
+    # sample-updates per epoch), every episode kept; a seed ends once it has held 0.9 for two
+    # epochs (Push did at 1.05 M env steps, leaderboard/legacy/learnability/).
+    "learnability": TrainConfig(n_envs=38, n_epochs=22, cycles_per_epoch=50, n_updates=40,
+                                batch_size=4_864, buffer_episodes=40_000, n_eval=40,
+                                stop_at=0.9),
+    # learnability-small v1: the `small` preset's budget on one module (the learner-efficiency
+    # winner's run: 16 episodes and 40 updates at batch 256 per cycle, 100 cycles; 80 000 env
+    # steps and 1.02e6 sample-updates per epoch), to 0.9 held two epochs.
+    "learnability-small": TrainConfig(n_envs=16, n_epochs=20, cycles_per_epoch=100, n_updates=40,
+                                      batch_size=256, buffer_episodes=40_000, n_eval=40,
+                                      stop_at=0.9),
     # The reduced scaling study v3: quick's budget.
     "scaling-reduced": TrainConfig(n_envs=32, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                                    batch_size=256, buffer_episodes=1_600, n_eval=20),
@@ -330,6 +347,18 @@ def _protocols() -> dict[str, Protocol]:
                             learner=agent_registry.SMALL_LEARNER.name,
                             primary=PrimaryMeasure(("push0", "push1"), 0.5, "curious",
                                                    "muvfa-random", alpha=0.01)),
+        # One module alone (issue 28: learnability runs through the runner into a store): is
+        # it learnable at this budget, and at what cost (`benchmarks/learnability.py study`)?
+        "learnability": Protocol("learnability", 1, "one cube module alone at the original's "
+                                 "learner budget (batch 4 864): Push, and Pick&Place with half "
+                                 "its goals on the table; 2 seeds, hours of a 2-core CPU each",
+                                 (tasks.fetch_id("Push0"), tasks.fetch_id("PickPlace0T50")),
+                                 ("muvfa-random",), (0, 1), BUDGETS["learnability"]),
+        "learnability-small": Protocol("learnability-small", 1, "Push alone with the small "
+                                       "learner preset, 3 seeds, about 20 minutes of a 2-core "
+                                       "CPU", (tasks.fetch_id("Push0"),), ("muvfa-random",),
+                                       (0, 1, 2), BUDGETS["learnability-small"],
+                                       learner=agent_registry.SMALL_LEARNER.name),
         "paper": Protocol("paper", 3, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,
                           tuple(range(10)), BUDGETS["paper"], chunk_epochs=10),
@@ -384,17 +413,19 @@ def validate_cell(cell: CellSpec) -> None:
 IDENTITY_VERSION = identity.IDENTITY_VERSION
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """A config (dataclasses, enums, tuples, numpy values) as JSON-ready data, each dataclass
+    with its type's name and only the fields in its identity (`core.identity`)."""
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return {"_type": type(x).__name__,
-                **{f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)
+                **{f.name: jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)
                    if identity.in_identity(x, f)}}
     if isinstance(x, enum.Enum):
         return x.name
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if hasattr(x, "tolist"):  # numpy scalars and arrays
         return x.tolist()
     return x
@@ -403,13 +434,13 @@ def _jsonable(x: Any) -> Any:
 def resolved_config(cell: CellSpec, seed: int | None = None) -> dict:
     """Everything a trial's result depends on, JSON-ready (stored with every trial)."""
     out = {
-        "task": {"id": cell.task_id, "config": _jsonable(tasks.task_config(cell.task_id))},
-        "agent": _jsonable(cell.agent.to_dict()),
-        "train": _jsonable(cell.train),
+        "task": {"id": cell.task_id, "config": jsonable(tasks.task_config(cell.task_id))},
+        "agent": jsonable(cell.agent.to_dict()),
+        "train": jsonable(cell.train),
         "protocol": {"name": cell.protocol, "version": cell.protocol_version},
     }
     if cell.perturbation is not None:  # only when set: unperturbed trials keep their ids
-        out["perturbation"] = _jsonable(cell.perturbation)
+        out["perturbation"] = jsonable(cell.perturbation)
     if cell.learner != agent_registry.ORIGINAL_LEARNER.name:  # likewise
         out["learner_preset"] = cell.learner
     if seed is not None:
@@ -417,14 +448,15 @@ def resolved_config(cell: CellSpec, seed: int | None = None) -> dict:
     return out
 
 
-def _digest(obj: Any) -> str:
+def digest(obj: Any) -> str:
+    """The 16-hex-digit SHA-256 of a JSON-ready object (keys sorted): trial and cell ids."""
     return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def budget_digest(train: TrainConfig | dict) -> str:
     """A short hash of a budget (a `TrainConfig`, or its JSON form from a stored config): tells
     apart runs under one protocol name with different budgets."""
-    return _digest(train if isinstance(train, dict) else _jsonable(train))[:8]
+    return digest(train if isinstance(train, dict) else jsonable(train))[:8]
 
 
 def custom_name(protocol: Protocol, train: TrainConfig) -> str:
@@ -437,12 +469,12 @@ def trial_id(cell: CellSpec, seed: int) -> str:
     """A hash of the trial's fully resolved config (task, agent, budget, seed, protocol version)."""
     if seed not in cell.seeds:
         raise ValueError(f"seed {seed} is not one of the cell's seeds {cell.seeds}")
-    return _digest(resolved_config(cell, seed))
+    return digest(resolved_config(cell, seed))
 
 
 def cell_id(cell: CellSpec) -> str:
     """A hash over the cell's config and all its seeds (names its checkpoint directory)."""
-    return _digest({**resolved_config(cell), "seeds": list(cell.seeds)})
+    return digest({**resolved_config(cell), "seeds": list(cell.seeds)})
 
 
 def single_cell(task_id: str, agent_name: str, seeds: tuple[int, ...],

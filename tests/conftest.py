@@ -43,9 +43,10 @@ def reach_run(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def benchmark_script():
-    """`load(name)`: benchmarks/<name>.py imported as a module (the scripts are no package)."""
-    def load(name: str):
-        path = pathlib.Path(__file__).parents[1] / "benchmarks" / f"{name}.py"
+    """`load(name)`: benchmarks/<name>.py imported as a module (the scripts are no package);
+    `load(name, "tools")`: tools/<name>.py."""
+    def load(name: str, folder: str = "benchmarks"):
+        path = pathlib.Path(__file__).parents[1] / folder / f"{name}.py"
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)

@@ -40,7 +40,7 @@ def test_defaults_stay_out_of_the_resolved_config_and_set_ones_enter_it():
     cell = protocol.get_protocol("quick").cells((tasks.fetch_id("4M"),), ("curious",), (0,))[0]
     text = json.dumps(protocol.resolved_config(cell, 0))  # what trial ids hash
     assert not [name for name in ORIGINAL_SETTINGS if name in text], text
-    config = protocol._jsonable(dataclasses.replace(tasks.paper_task(0), cube_mass=2.0))
+    config = protocol.jsonable(dataclasses.replace(tasks.paper_task(0), cube_mass=2.0))
     assert config["cube_mass"] == 2.0
 
 

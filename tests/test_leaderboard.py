@@ -23,7 +23,7 @@ def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUD
     """One finished trial whose last epoch has achievable success `final`; `curve`: optional
     per-epoch (reach, push0) success, one pair per epoch (default: `modules` every epoch)."""
     tid = f"{protocol}-{version}-{proto.budget_digest(budget)}-{agent}-{seed}{tag}"
-    config = {"train": proto._jsonable(budget), "seed": seed, "tag": tag}
+    config = {"train": proto.jsonable(budget), "seed": seed, "tag": tag}
     curve = [modules, modules] if curve is None else curve
     n = len(curve)
     trial = dict(trial_id=tid, cell_id="c", protocol=protocol, protocol_version=version,

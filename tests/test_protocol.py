@@ -23,6 +23,9 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
         if p.points:  # a scaling study compares its two agents
             assert set(p.agents) == set(proto.COMPARED)
             continue
+        if name.startswith("learnability"):  # one module alone: the learner, nothing to select
+            assert p.agents == ("muvfa-random",)
+            continue
         assert "test-late-agent" in p.agents
         users = {a for a in agents.list_agents() if a not in agents.SHIPPED}
         reference = {"quick": proto.QUICK_AGENTS, "allocation": proto.ALLOCATION_AGENTS,
@@ -211,8 +214,8 @@ def test_a_field_added_with_its_default_keeps_every_trial_id():
         b: float = identity.added_field(0.0)
 
     strip = lambda d: {k: v for k, v in d.items() if k != "_type"}  # noqa: E731
-    assert strip(proto._jsonable(Old())) == strip(proto._jsonable(Old2()))
-    assert strip(proto._jsonable(Old2(b=0.5))) == {"a": 1, "b": 0.5}
+    assert strip(proto.jsonable(Old())) == strip(proto.jsonable(Old2()))
+    assert strip(proto.jsonable(Old2(b=0.5))) == {"a": 1, "b": 0.5}
 
 
 def test_changing_an_added_fields_default_cannot_reuse_old_ids():
@@ -220,8 +223,8 @@ def test_changing_an_added_fields_default_cannot_reuse_old_ids():
     class Later:  # the field's default moved from its legacy 0.0 to 0.5
         b: float = identity.added_field(0.5, legacy=0.0)
 
-    assert proto._jsonable(Later()) == {"_type": "Later", "b": 0.5}  # a new trial
-    assert proto._jsonable(Later(b=0.0)) == {"_type": "Later"}  # the old trials' id
+    assert proto.jsonable(Later()) == {"_type": "Later", "b": 0.5}  # a new trial
+    assert proto.jsonable(Later(b=0.0)) == {"_type": "Later"}  # the old trials' id
 
 
 def test_a_learner_preset_sets_every_agents_networks_and_only_its_protocols_ids():

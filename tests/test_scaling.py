@@ -43,7 +43,7 @@ def fake_trial(study, task, agent, seed, curve, wall=10.0, compile_time=4.0, ste
                 protocol=study.name,
                 protocol_version=study.version, wall_time=wall, compile_time=compile_time,
                 env_steps=steps, peak_memory=2**20 * 64, device="1 x cpu:cpu",
-                config_json=json.dumps({"train": proto._jsonable(study.train)}),
+                config_json=json.dumps({"train": proto.jsonable(study.train)}),
                 module_names_json='["reach"]',
                 achievable_json="[true]")
     curve = np.asarray(curve, float)
