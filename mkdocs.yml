@@ -19,7 +19,8 @@ nav:
       - "allocation leaderboard": leaderboard/allocation/leaderboard.md
       - "Scaling study (reduced): results": leaderboard/scaling/reduced/results.md
       - "Scaling study (reduced): cost": leaderboard/scaling/reduced/cost.md
-      - "Learner efficiency (Push alone)": leaderboard/benchmarks/learner_efficiency/README.md
+      - "Learnability (one module alone)": leaderboard/learnability/README.md
+      - "Legacy learnability records": leaderboard/legacy/learnability/leaderboard.md
   - Fidelity: fidelity.md
   - Performance: performance.md
   - Reproducibility: reproducibility.md

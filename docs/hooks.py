@@ -1,6 +1,6 @@
 """mkdocs hook: the result pages the generators write under leaderboard/ (leaderboard.md and
-the scaling study's results.md / cost.md, with their figures; the learner-efficiency study's
-table) become pages of the site at the
+the scaling study's results.md / cost.md, with their figures; the learnability table, and the
+legacy records' leaderboard) become pages of the site at the
 same paths, so the site shows exactly what `curious-bench leaderboard` and `curious-bench
 scaling` wrote from the stores; nothing is copied into docs/."""
 
@@ -13,7 +13,7 @@ from mkdocs.structure.files import File
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 GENERATED = ("leaderboard/*/leaderboard.md", "leaderboard/scaling/*/*.md",
              "leaderboard/*/figures/*.png", "leaderboard/scaling/*/*.png",
-             "leaderboard/benchmarks/learner_efficiency/README.md")
+             "leaderboard/legacy/*/leaderboard.md", "leaderboard/learnability/README.md")
 
 
 def on_files(files, config):
