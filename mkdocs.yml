@@ -27,6 +27,8 @@ nav:
   - API reference: api.md
 hooks:
   - docs/hooks.py
+extra_css:
+  - stylesheets/extra.css
 validation:
   nav:
     omitted_files: warn

@@ -31,6 +31,7 @@ table, with the lift probe's success on goals in the air where the record has on
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
@@ -41,7 +42,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from learner_peak import update_cost  # noqa: E402  (XLA's FLOP count of one update)
 
 from curious_bench import leaderboard, stats, tasks  # noqa: E402
-from curious_bench.protocol import get_protocol, list_protocols  # noqa: E402
+from curious_bench.baselines import agents  # noqa: E402
 from curious_bench.store import Store, Trial  # noqa: E402
 
 THRESHOLDS = stats.COMPETENCE_THRESHOLDS  # the study table's success levels
@@ -88,17 +89,17 @@ def label(t: Trial) -> str:
             f"batch {train['batch_size']}, {ratio:g} su/step")
 
 
-def flops(t: Trial) -> float | None:
-    """FLOPs per sample-update: the legacy record's, or XLA's count for a registered protocol's
-    learner on its task (one compile of one update)."""
+def flops(t: Trial) -> float:
+    """FLOPs per sample-update: the legacy record's where it has one, else XLA's count for one
+    compiled update of the trial's learner (its widths, the SPEC's otherwise) at its batch on
+    its task (one compile; an ablation variant counts on its base task, same shapes)."""
     c = config(t)
-    if "legacy" in c:
-        return c["legacy"].get("flops_per_sample_update")
-    if t.meta["protocol"] not in list_protocols():
-        return None
-    protocol = get_protocol(t.meta["protocol"])
-    cell = protocol.cells((t.meta["task"],), (t.meta["agent"],))[0]
-    return update_cost(tasks.make(cell.task_id), cell.agent.ddpg, cell.train.batch_size)
+    if c.get("legacy", {}).get("flops_per_sample_update") is not None:
+        return c["legacy"]["flops_per_sample_update"]
+    hidden = c["agent"].get("hidden") or c["agent"]["ddpg"]["hidden"]
+    hp = dataclasses.replace(agents.DDPGConfig(), hidden=tuple(hidden))
+    env = tasks.make(t.meta["task"].split("+")[0])
+    return update_cost(env, hp, c["train"]["batch_size"])
 
 
 def _when(curve, x, threshold: float, fmt) -> str:
@@ -119,45 +120,73 @@ def _matmul_rate(path: pathlib.Path = PEAK_RECORD) -> str:
             f"({r['date'][:10]}, `{r['command']}`).")
 
 
+def _mean_curve(trials: list[Trial]) -> np.ndarray | None:
+    """The seeds' mean success per epoch, where their epochs match (None where they do not:
+    seeds stopped at different epochs)."""
+    if len({len(t.epochs["epoch"]) for t in trials}) != 1:
+        return None
+    return np.mean([t.epochs["eval_success_mean"] for t in trials], axis=0)
+
+
+_SCI = lambda v: f"{v:.3g}"  # noqa: E731
+_KILO = lambda v: f"{v / 1000:.0f}k"  # noqa: E731
+_SECS = lambda v: f"{v:.0f}"  # noqa: E731
+
+
+def _times(curve, t: Trial, threshold: float) -> str:
+    """'sample-updates / env steps / wall s' until `curve` first reached `threshold`."""
+    xs = (sample_updates(t), t.epochs["env_steps"], wall(t))
+    return " / ".join(_when(curve, x, threshold, f) for x, f in zip(xs, (_SCI, _KILO, _SECS)))
+
+
+def _run(curve, t: Trial) -> str:
+    return (f"{_SCI(sample_updates(t)[-1])} / {_KILO(t.epochs['env_steps'][-1])} / "
+            f"{_SECS(wall(t)[-1])}, {curve[-1]:.2f}")
+
+
 def study_table(groups: dict[leaderboard.Key, list[Trial]], command: str = "") -> str:
-    """Markdown: per group and seed (and the seeds' mean curve, where their epochs match), the
-    sample-updates, env steps and wall time until eval success first reaches each of
+    """Markdown: one summary row per group (its seeds' mean curve), then per group and seed the
+    sample-updates, env steps and wall time until eval success first reached each of
     THRESHOLDS, censored at the run's end; with FLOPs per sample-update and the devices."""
-    sci = lambda v: f"{v:.3g}"  # noqa: E731
-    kilo = lambda v: f"{v / 1000:.0f}k"  # noqa: E731
-    secs = lambda v: f"{v:.0f}"  # noqa: E731
-    rows = ["| protocol | task | learner | MFLOP / sample-update | seed | " + " | ".join(
-        f"to {t}: sample-updates / env steps / wall s" for t in THRESHOLDS)
-        + " | run: sample-updates / env steps / wall s, final success |",
-        "|---|---|---|---|---|" + "---|" * len(THRESHOLDS) + "---|"]
-    devices = set()
+    times = [f"to {h}: sample-updates / env steps / wall s" for h in THRESHOLDS]
+    summary = ["| protocol, task | learner | MFLOP / sample-update | seeds | "
+               + " | ".join(f"mean to {h}: sample-updates / env steps / s" for h in THRESHOLDS)
+               + " | mean at the end |",
+               "|---|---|---|---|" + "---|" * len(THRESHOLDS) + "---|"]
+    details, devices = [], set()
     for key, trials in sorted(groups.items()):
         first = trials[0]
         devices.update(t.meta["device"] for t in trials)
-        cost = flops(first)
-        head = (f"| {key.protocol} | {key.task} | {label(first)} | "
-                f"{'' if cost is None else f'{cost / 1e6:.2f}'} |")
-        curves = [(str(t.meta["seed"]), t.epochs["eval_success_mean"], t) for t in trials]
-        if len(trials) > 1 and len({len(t.epochs["epoch"]) for t in trials}) == 1:
-            mean = np.mean([t.epochs["eval_success_mean"] for t in trials], axis=0)
-            curves.append(("mean", mean, first))
-        for name, curve, t in curves:
-            xs = (sample_updates(t), t.epochs["env_steps"], wall(t))
-            cells = [" / ".join(_when(curve, x, h, f) for x, f in zip(xs, (sci, kilo, secs)))
-                     for h in THRESHOLDS]
-            run = (f"{sci(xs[0][-1])} / {kilo(xs[1][-1])} / {secs(xs[2][-1])}, "
-                   f"{curve[-1]:.2f}")
-            rows.append(f"{head} {name} | " + " | ".join(cells) + f" | {run} |")
+        mean, cost = _mean_curve(trials), flops(first)
+        summary.append(
+            f"| {key.protocol}<br>{key.task} | {label(first)} | {cost / 1e6:.2f} | "
+            f"{len(trials)} | " + " | ".join(
+                "" if mean is None else _times(mean, first, h) for h in THRESHOLDS)
+            + f" | {'' if mean is None else _run(mean, first)} |")
+        details += [f"### {key.protocol}", "",
+                    f"{key.task}, {label(first)}, {cost / 1e6:.2f} MFLOP per sample-update.", "",
+                    "| seed | " + " | ".join(times)
+                    + " | run: sample-updates / env steps / wall s, final success |",
+                    "|---|" + "---|" * len(THRESHOLDS) + "---|"]
+        for t in trials:
+            curve = t.epochs["eval_success_mean"]
+            details.append(f"| {t.meta['seed']} | "
+                           + " | ".join(_times(curve, t, h) for h in THRESHOLDS)
+                           + f" | {_run(curve, t)} |")
+        details.append("")
     head = ["# Learnability: one module alone, per learner", "",
             f"Generated by `{command}`." if command else "", "",
-            "Each seed's eval success against the sample-updates (updates x batch), env steps "
-            "and wall time (compile excluded; all seeds of a cell vmapped in one program) of its "
-            "run; `>N`: not reached within the run's N. `mean`: the seeds' mean success. "
-            "su/step: sample-updates per env step. Protocols `legacy-*` are the records of the "
-            "old learnability driver (its seeds are `jax.random.split(key(0), n)`, not the "
-            "runner's), re-derived by `tools/import_legacy_records.py`.", "",
-            "Devices: " + "; ".join(sorted(devices)) + ". " + _matmul_rate(), ""]
-    return "\n".join(head + rows) + "\n"
+            "Eval success against the sample-updates (updates x batch), env steps and wall "
+            "time (compile excluded; the seeds of a cell vmapped in one program) of each run: "
+            "the first time it reached 0.5 and 0.9, `>N` where it never did within the run's "
+            "N. The summary reads the seeds' mean curve (blank where the seeds ran different "
+            "numbers of epochs); the sections below give each seed. su/step: sample-updates per "
+            "env step. Protocols `legacy-*` are the records of the old learnability driver (its "
+            "seeds are `jax.random.split(key(0), n)`, not the runner's), re-derived by "
+            "`tools/import_legacy_records.py`.", "",
+            "Devices: " + "; ".join(sorted(devices)) + ". " + _matmul_rate(), "",
+            "## Summary", ""]
+    return "\n".join(head + summary + ["", "## Per seed", ""] + details)
 
 
 def epoch_table(groups: dict[leaderboard.Key, list[Trial]], epoch: int) -> str:

@@ -281,27 +281,32 @@ COLUMNS = ("protocol", "budget", "task", "agent", "seeds", "final success",
            "cell wall time (s, all seeds, incl. compile)", "device")
 
 
-def notes(baseline: str) -> str:
-    """What the numbers and marks in the tables mean."""
-    return (f"Mean over seeds ± the {stats.SEED_CI} (t(0.975, n - 1) standard errors); IQM with "
-            f"a percentile-bootstrap 95 % CI. Marks against `{baseline}` in the same protocol, "
-            f"version, budget and task (exact one-tailed Mann-Whitney U over seeds, each "
-            f"direction at alpha = {stats.ALPHA}, so a mark is a two-sided test at "
-            f"{2 * stats.ALPHA:g}): ▲ better, ▼ worse, no mark: no significant difference, "
-            f"{stats.NOT_TESTABLE}: too few seeds for alpha = {stats.ALPHA} (even complete "
-            f"separation gives p >= alpha: 3 vs 3 seeds gives at best p = "
-            f"{stats.min_pvalue(3, 3):.2f}), {NO_BASELINE}: `{baseline}` has no trials there; "
-            f"`leaderboard.csv` gives the exact one-tailed p of each test, both directions "
-            f"(`final_p_better`, `final_p_worse`, `auc_p_better`, `auc_p_worse`, and per "
-            f"module and threshold `t50_<module>_p_earlier`, `..._p_later`). "
-            f"Budget: a hash of the training budget; rows with different hashes are different "
-            f"runs. Wall time is the whole cell's (its seeds run vmapped in one program), "
-            f"compilation included. Time to competence: the env steps (per seed) at which a "
-            f"module's evaluation success first reaches 0.5 / 0.9, median over seeds; `>N`: "
-            f"censored, half the seeds or more never reached it within the N env steps of the "
-            f"run. Its marks compare the seeds' times with the baseline's (lower is better) by "
-            f"the same one-tailed Mann-Whitney U test, a censored time counting as later than "
-            f"every observed one and tied with the other censored ones.")
+READING = "How to read these tables"  # the notes' heading (and its anchor)
+
+
+def notes(baseline: str) -> list[str]:
+    """What the numbers and marks in the tables mean: one bullet per quantity."""
+    return [
+        f"- **final, AUC**: achievable-module eval success at the last epoch and its area under "
+        f"the curve over env steps; mean over seeds ± the {stats.SEED_CI} (t(0.975, n - 1) "
+        "standard errors). IQM: the interquartile mean with a percentile-bootstrap 95 % CI.",
+        "- **Time to 0.5 / 0.9**: the env steps (per seed) at which a module's eval success "
+        "first reached the level, median over seeds; `>N`: censored, half the seeds or more "
+        "never reached it within the N env steps of the run.",
+        f"- **Marks** against `{baseline}` in the same protocol, version, budget and task: "
+        f"exact one-tailed Mann-Whitney U over seeds, each direction at alpha = {stats.ALPHA}, "
+        f"so a mark is a two-sided test at {2 * stats.ALPHA:g}. ▲ better, ▼ worse, no mark: no "
+        f"significant difference; {stats.NOT_TESTABLE}: too few seeds for alpha = "
+        f"{stats.ALPHA} (even complete separation gives p >= alpha: 3 vs 3 seeds gives at best "
+        f"p = {stats.min_pvalue(3, 3):.2f}); {NO_BASELINE}: `{baseline}` has no trials there. "
+        "Times are compared the same way (lower is better), a censored time counting as later "
+        "than every observed one and tied with the other censored ones.",
+        "- **Exact p-values**: `leaderboard.csv` gives the one-tailed p of each test, both "
+        "directions (`final_p_better`, `final_p_worse`, `auc_p_better`, `auc_p_worse`, and per "
+        "module and threshold `t50_<module>_p_earlier`, `..._p_later`).",
+        "- **Budget**: a hash of the training budget; rows with different hashes are different "
+        "runs. **Wall time** is the whole cell's (its seeds run vmapped in one program), "
+        "compilation included."]
 
 
 def _with_mark(text: str, mark: str) -> str:
@@ -401,21 +406,29 @@ def headline_markdown(headline: Headline, baseline: str = DEFAULT_BASELINE) -> l
     lines = [f"## {headline.title}", ""] + markdown_table(
         ["task", *headline.agents],
         ([task, *("<br>".join(c) for c in cells)] for task, cells in headline.rows))
-    return lines + ["", f"Marks against `{baseline}`: ▲ better, ▼ worse (one-tailed "
-                        f"Mann-Whitney U over seeds, each direction at alpha {stats.ALPHA}: a "
-                        f"two-sided test at {2 * stats.ALPHA:g}); times are median env steps, "
-                        "`>N` censored (see the notes above).", ""]
+    return lines + ["", f"▲ / ▼: better / worse than `{baseline}` at alpha {stats.ALPHA} per "
+                        f"tail; times are median env steps, `>N` censored "
+                        f"([{READING.lower()}](#{_anchor(READING)})).", ""]
+
+
+def _anchor(heading: str) -> str:
+    """The id Markdown's toc extension gives a heading (lower case, spaces to hyphens)."""
+    return heading.lower().replace(" ", "-")
 
 
 def to_markdown(rows: list[Row], baseline: str,
                 images: list[tuple[str, str]] = (), orders: list[str] = ()) -> str:
-    """The page: notes, the pre-registered primary measures, one headline table per protocol
-    version, the developmental orders (`orders`, from `order_markdown`), every row, then the
-    figures (`images`: (caption, path relative to the page))."""
-    lines = ["# curious_bench leaderboard", "", notes(baseline), ""] + primary_markdown(rows)
+    """The page: the pre-registered primary measures, one headline table per protocol version,
+    the developmental orders (`orders`, from `order_markdown`), how to read them, every row,
+    then the figures (`images`: (caption, path relative to the page))."""
+    lines = ["# curious_bench leaderboard", "",
+             f"One table per protocol version, its agents side by side; "
+             f"[{READING.lower()}](#{_anchor(READING)}) is below them, every row after that.",
+             ""] + primary_markdown(rows)
     for headline in headlines(rows):
         lines += headline_markdown(headline, baseline)
     lines += list(orders)
+    lines += [f"## {READING}", "", *notes(baseline), ""]
     lines += ["## Every row (all protocol versions and budgets)", ""]
     lines += markdown_table(COLUMNS, (_cells(r) for r in rows))
     if images:
@@ -486,14 +499,17 @@ def to_html(rows: list[Row], baseline: str, images: list[tuple[str, str]]) -> st
     tops = "".join(f"<h2>{html.escape(h.title)}</h2>"
                    + _html_table(["task", *h.agents], [[t, *c] for t, c in h.rows])
                    for h in headlines(rows))
+    # The notes' Markdown emphasis and code marks dropped: plain text in the HTML page.
+    reading = "".join(f"<li>{html.escape(n[2:].replace('**', '').replace('`', ''))}</li>"
+                      for n in notes(baseline))
     figs = "".join(f'<figure><img src="{html.escape(src)}" alt="{html.escape(cap)}">'
                    f"<figcaption>{html.escape(cap)}</figcaption></figure>" for cap, src in images)
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>curious_bench leaderboard"
             f"</title><style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:"
             f"collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;font-size:90%}}"
             f"img{{max-width:100%}}td{{vertical-align:top}}</style></head><body>"
-            f"<h1>curious_bench leaderboard</h1><p>{html.escape(notes(baseline))}</p>"
-            f"{tops}<h2>Every row (all protocol versions and budgets)</h2>"
+            f"<h1>curious_bench leaderboard</h1>{tops}<h2>{READING}</h2><ul>{reading}</ul>"
+            f"<h2>Every row (all protocol versions and budgets)</h2>"
             f"{_html_table(COLUMNS, [_cells(r) for r in rows])}"
             f"<h2>Figures</h2>{figs}"
             f"</body></html>\n")

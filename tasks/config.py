@@ -15,6 +15,10 @@ MAX_DISTRACTORS = 24  # slots on the distractor lattice (see distractors.py)
 
 @dataclasses.dataclass(frozen=True)
 class TaskConfig:
+    """One task variant: its cubes in reach, distractor cubes, modules, episode length,
+    distractor random walk and physics, and the options where it departs from the original
+    code. Invalid combinations raise `ValueError` here, at construction."""
+
     n_cubes: int = 2
     n_distractors: int = 0
     modules: tuple[mod.Module, ...] = mod.paper_modules(0)

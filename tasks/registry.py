@@ -78,12 +78,14 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
+    """Every registered task id: the Fetch stems at each physics version, then the stand-ins."""
     # Latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D, Push0, PickPlace0,
     # PickPlace0T50; then -v1; stand-ins.
     return list(TASKS)
 
 
 def task_config(task_id: str) -> TaskConfig | StandinConfig:
+    """The config a registered id names (a `UserError` listing the known ids otherwise)."""
     return lookup("task", task_id, TASKS)()
 
 

@@ -73,15 +73,20 @@ def test_the_study_table_reads_times_from_the_store(importer, benchmark_script, 
     bench = benchmark_script("learnability")
     name = "learner_efficiency/w128_b256_r13.json"
     record = json.loads((LEGACY / name).read_text())
-    text = bench.study_table(bench.read([_import(importer, tmp_path, name)]))
+    lines = bench.study_table(bench.read([_import(importer, tmp_path, name)])).splitlines()
     success = np.asarray(record["success"])
+    section = lines[lines.index(next(x for x in lines
+                                     if x == "### legacy-w128_b256_r13")):]
     for seed in range(success.shape[1]):
         t90 = stats.time_to_competence(success[:, seed, None], record["env_steps"], 0.9)
         su90 = stats.time_to_competence(success[:, seed, None], record["sample_updates"], 0.9)
-        (row,) = [line for line in text.splitlines()
-                  if line.startswith("| legacy-w128_b256_r13 |") and f"| {seed} |" in line]
-        assert "to 0.9" in text and f"{su90.steps[0]:.3g} / {t90.steps[0] / 1000:.0f}k" in row
-        assert f"{record['flops_per_sample_update'] / 1e6:.2f}" in row
+        (row,) = [x for x in section if x.startswith(f"| {seed} |")]
+        assert f"{su90.steps[0]:.3g} / {t90.steps[0] / 1000:.0f}k" in row.split(" | ")[2]
+    mean = success.mean(1)
+    t90 = stats.time_to_competence(mean[:, None], record["env_steps"], 0.9)
+    (summary,) = [x for x in lines if x.startswith("| legacy-w128_b256_r13<br>")]
+    assert f"| {record['flops_per_sample_update'] / 1e6:.2f} | 2 |" in summary
+    assert f"/ {t90.steps[0] / 1000:.0f}k /" in summary.split(" | ")[5]
 
 
 def test_the_epoch_table_says_how_far_a_short_group_got(importer, benchmark_script, tmp_path):
