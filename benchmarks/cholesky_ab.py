@@ -8,14 +8,16 @@ batched LAPACK can deadlock on 2 cores), alternating, so machine noise hits both
 
 from __future__ import annotations
 
-import argparse
 import contextlib
+import dataclasses
 import json
+import sys
 import time
 
 import jax
 
-from curious_bench import tasks
+from curious_bench import cli, tasks
+from curious_bench.core.errors import UserError
 from curious_bench.tasks import fetch_arm
 
 
@@ -41,16 +43,28 @@ def make_runner(task_id: str, batch: int, steps_per_dispatch: int, raw_lapack: b
     return run, state
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--task", default="ModularFetch-4M-v2")
-    p.add_argument("--batch", type=int, default=64)
-    p.add_argument("--dispatches", type=int, default=5)
-    p.add_argument("--steps-per-dispatch", type=int, default=10)
-    p.add_argument("--rounds", type=int, default=3)
-    args = p.parse_args()
-    if args.batch > 64:
-        raise SystemExit("--batch above 64 risks the batched-LAPACK deadlock this script compares")
+@dataclasses.dataclass(frozen=True)
+class Args:
+    task: str = "ModularFetch-4M-v2"
+    """the task id whose env step is timed"""
+    batch: int = 64
+    """vmapped envs (at most 64: above, raw batched LAPACK can deadlock on 2 cores)"""
+    dispatches: int = 5
+    """jitted calls per timed round and variant"""
+    steps_per_dispatch: int = 10
+    """env steps scanned inside one call"""
+    rounds: int = 3
+    """timed rounds, the two variants alternating"""
+
+    def check(self) -> None:
+        if self.batch > 64:
+            raise UserError("--batch above 64 risks the batched-LAPACK deadlock this script "
+                            "compares")
+        cli.check_at_least(1, batch=self.batch, dispatches=self.dispatches,
+                           steps_per_dispatch=self.steps_per_dispatch, rounds=self.rounds)
+
+
+def run(args: Args) -> None:
     variants = {name: make_runner(args.task, args.batch, args.steps_per_dispatch, raw)
                 for name, raw in (("batch_safe", False), ("raw_lapack", True))}
     rates: dict[str, list[float]] = {name: [] for name in variants}
@@ -69,5 +83,9 @@ def main() -> None:
                       "jax": jax.__version__}))
 
 
+def main(argv: list[str] | None = None) -> int:
+    return cli.script_main(Args, run, argv, prog="benchmarks/cholesky_ab.py", description=__doc__)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

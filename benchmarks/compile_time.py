@@ -13,11 +13,12 @@ monitoring totals: seconds tracing, lowering and in the XLA backend, and persist
 The record keeps one entry per `--label`, so the same command run with an older checkout of the
 package (its own venv, this script's path) and with this one writes the before/after pair into
 one file; `--records DIR` saves each cell's records too, for a bitwise comparison of the two.
+So that an older checkout can run it, it uses none of this checkout's package API before the
+run: its options are parsed by tyro directly (as the CLI's are), not through `curious_bench.cli`.
 """
 
 from __future__ import annotations
 
-import argparse
 import collections
 import dataclasses
 import datetime
@@ -25,27 +26,38 @@ import json
 import os
 import pathlib
 import subprocess
+import sys
 import tempfile
 import time
+
+import tyro
 
 EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace_s",
           "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
           "/jax/core/compile/backend_compile_duration": "backend_s"}
 
 
-def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--protocol", default="quick")
-    p.add_argument("--epochs", type=int, default=1)
-    p.add_argument("--seeds", type=int, default=None, help="seeds 0..n-1 (default: the "
-                   "protocol's; the seed count is part of the compiled program)")
-    p.add_argument("--label", required=True, help="names this run in the record, e.g. before")
-    p.add_argument("--out", type=pathlib.Path, default=None)
-    p.add_argument("--records", type=pathlib.Path, default=None,
-                   help="save each cell's records as DIR/<task>_<agent>.npz")
-    args = p.parse_args(argv)
+@dataclasses.dataclass(frozen=True)
+class Args:
+    label: str
+    """names this run in the record, e.g. before"""
+    protocol: str = "quick"
+    """the protocol whose cells are compiled and run"""
+    epochs: int = 1
+    """epochs per cell"""
+    seeds: int | None = None
+    """seeds 0..n-1 (default: the protocol's; the seed count is part of the compiled program)"""
+    out: pathlib.Path | None = None
+    """the JSON record (one entry per label)"""
+    records: pathlib.Path | None = None
+    """save each cell's records as DIR/<task>_<agent>.npz"""
+
+
+def parse_args(argv=None) -> Args:
+    args = tyro.cli(Args, args=argv, prog="benchmarks/compile_time.py",
+                    description=__doc__.split("\n\n")[0])
     if args.epochs < 1 or (args.seeds is not None and args.seeds < 1):
-        p.error("--epochs and --seeds must be >= 1")
+        sys.exit("benchmarks/compile_time.py: error: --epochs and --seeds must be >= 1")
     return args
 
 

@@ -15,35 +15,42 @@ next to it). Stop it at any time (Ctrl-C, kill); the same command goes on from t
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import pathlib
 import sys
 
 import numpy as np
 
-from curious_bench import figures, protocol, provenance, runner, runtime, stats, tasks
+from curious_bench import cli, figures, protocol, provenance, runner, runtime, stats, tasks
 from curious_bench.store import Trial
 
 PER_MODULE = ("eval_success", "competence", "lp", "selector_probs")
 
 
-def parse(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--protocol", default="paper")
-    p.add_argument("--task", default="4M", help="a fetch task code (4M) or a registered task id")
-    p.add_argument("--agent", default="curious")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--chunk-epochs", type=int, default=2,
-                   help="epochs per jitted call (a record and a checkpoint after each)")
-    p.add_argument("--work-dir", type=pathlib.Path, default=pathlib.Path("results"))
-    p.add_argument("--out", type=pathlib.Path, required=True)
-    args = p.parse_args(argv)
-    if args.chunk_epochs < 1:
-        p.error(f"--chunk-epochs must be >= 1, got {args.chunk_epochs}")
-    if args.task not in tasks.list_tasks():
-        args.task = tasks.fetch_id(args.task)
-    return args
+@dataclasses.dataclass(frozen=True)
+class Args:
+    out: pathlib.Path
+    """the JSON record (its figure: the same path with .png)"""
+    protocol: str = "paper"
+    """the protocol whose budget the cell runs"""
+    task: str = "4M"
+    """a fetch task code (4M) or a registered task id"""
+    agent: str = "curious"
+    """the agent, a registered name"""
+    seed: int = 0
+    """the seed"""
+    chunk_epochs: int = 2
+    """epochs per jitted call (a record and a checkpoint after each)"""
+    work_dir: pathlib.Path = pathlib.Path("results")
+    """checkpoints, under work_dir/checkpoints/<cell id>, as `curious-bench run` keeps them"""
+
+    def check(self) -> None:
+        cli.check_at_least(1, chunk_epochs=self.chunk_epochs)
+
+    @property
+    def task_id(self) -> str:
+        return self.task if self.task in tasks.list_tasks() else tasks.fetch_id(self.task)
 
 
 def crossings(success: np.ndarray, env_steps: np.ndarray) -> dict:
@@ -83,10 +90,10 @@ def as_trial(record: dict, n_eval: int) -> Trial:
     return Trial(meta, epochs)
 
 
-def main(argv=None) -> None:
-    args = parse(argv)
+def run(args: Args) -> None:
     runtime.enable_compile_cache()
-    cell, = protocol.get_protocol(args.protocol).cells((args.task,), (args.agent,), (args.seed,))
+    cell, = protocol.get_protocol(args.protocol).cells((args.task_id,), (args.agent,),
+                                                       (args.seed,))
     env = tasks.make(cell.task_id)
     names = [m.name for m in env.config.modules]
     achievable = [bool(a) for a in np.asarray(env.modules.achievable)]
@@ -113,5 +120,10 @@ def main(argv=None) -> None:
         write(result.records, result.epoch_wall)
 
 
+def main(argv: list[str] | None = None) -> int:
+    return cli.script_main(Args, run, argv, prog="benchmarks/developmental.py",
+                           description=__doc__)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

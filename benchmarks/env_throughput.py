@@ -29,7 +29,7 @@ step. Steady-state rate = batch * K * dispatches / wall time, median of `--repea
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import datetime
 import importlib.metadata
 import json
@@ -44,6 +44,9 @@ import sys
 import tempfile
 import threading
 import time
+from typing import Literal
+
+import tyro
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 DEFAULT_FETCH_PYTHON = REPO / ".venv-fetchref" / "bin" / "python"
@@ -383,8 +386,8 @@ def run_measurement(spec: dict, timeout: float) -> dict:
         if spec["kind"] == "jax":  # also set here: the child imports jax early via the package
             flags = [f for f in env.get("XLA_FLAGS", "").split() if not f.startswith(DEVICE_FLAG)]
             env["XLA_FLAGS"] = " ".join(flags + [f"{DEVICE_FLAG}={spec['devices']}"])
-        cmd = [sys.executable, str(pathlib.Path(__file__).resolve()),
-               "--worker", json.dumps(spec), "--worker-result", str(result)]
+        cmd = [sys.executable, str(pathlib.Path(__file__).resolve()), WORKER, json.dumps(spec),
+               str(result)]
         rc, lines, wall = run_child(cmd, timeout, env=env)
         if rc == 0 and result.exists():
             out = json.loads(result.read_text())
@@ -569,64 +572,86 @@ def write_report(report: dict, out: pathlib.Path) -> None:
     out.with_suffix(".md").write_text(render_markdown(report))
 
 
-def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description="Env throughput benchmark (MJX vs MuJoCo C vs "
-                                            "Gymnasium Fetch).")
-    p.add_argument("--out", type=pathlib.Path,
-                   default=REPO / "leaderboard" / "benchmarks" / "env_throughput.json",
-                   help="JSON output; the Markdown summary goes next to it (.md)")
-    p.add_argument("--task", default="ModularFetch-4M-v2")
-    p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 64, 256, 1024])
-    p.add_argument("--devices", type=int, default=_cores(),
-                   help="host devices for the sharded figures (default: the core count); "
-                        "1-device figures are always measured too")
-    p.add_argument("--scan-steps", type=int, default=10, help="env steps per dispatch (K)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="timed env steps per env slot per repeat (rounded up to K); "
-                        "default: as many dispatches as fill --min-time")
-    p.add_argument("--min-time", type=float, default=3.0, help="seconds per timed repeat")
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--warmup", type=int, default=2, help="untimed dispatches after the first")
-    p.add_argument("--distractor-tasks", nargs="+",
-                   default=["ModularFetch-4M-v2", "ModularFetch-4M4D-v2", "ModularFetch-4M12D-v2",
-                            "ModularFetch-4M-v1"],
-                   help="the first is the 0-distractor base of the ratios")
-    p.add_argument("--distractor-batch", type=int, default=256)
-    p.add_argument("--distractor-devices", type=int, default=None,
-                   help="device count for the distractor figures (default: --devices)")
-    p.add_argument("--mujoco-threads", type=int, nargs="+", default=[1, 2])
-    p.add_argument("--mujoco-rollouts", type=int, default=8,
-                   help="trajectories per mujoco.rollout call")
-    p.add_argument("--mujoco-env-steps", type=int, default=500,
-                   help="env steps per MuJoCo trajectory")
-    p.add_argument("--fetch-python", default=str(DEFAULT_FETCH_PYTHON),
-                   help="python of the Gymnasium-Robotics venv")
-    p.add_argument("--fetch-steps", type=int, default=5000, help="timed Fetch steps per repeat")
-    p.add_argument("--skip", nargs="*", default=[],
-                   choices=["throughput", "distractors", "mujoco", "fetch"])
-    p.add_argument("--timeout", type=float, default=900.0,
-                   help="seconds before one measurement's process is killed and recorded as "
-                        "'timeout' (guards against the batched-LAPACK hang)")
-    p.add_argument("--jax-cache-dir", default=None,
-                   help="enable JAX's persistent compilation cache here (compile times then "
-                        "measure cache loads)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--worker", help=argparse.SUPPRESS)
-    p.add_argument("--worker-result", help=argparse.SUPPRESS)
-    p.add_argument("--quick", action="store_true",
-                   help="a few-minute run: batches 1 and 64, one short repeat each")
-    args = p.parse_args(argv)
-    if args.quick:
-        args.batch_sizes, args.min_time, args.repeats = [1, 64], 1.0, 1
-        args.distractor_batch, args.mujoco_env_steps, args.fetch_steps = 64, 100, 1000
-    return args
+WORKER = "--worker"  # `env_throughput.py --worker SPEC RESULT`: one measurement, in a child
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Env throughput benchmark (MJX vs MuJoCo C vs Gymnasium Fetch)."""
+
+    # Parsed by tyro directly (as the CLI's options are), not through `curious_bench.cli`, so
+    # that this parent process imports neither JAX nor the package: each measurement's child
+    # sets its own XLA flags first.
+
+    out: pathlib.Path = REPO / "leaderboard" / "benchmarks" / "env_throughput.json"
+    """JSON output; the Markdown summary goes next to it (.md)"""
+    task: str = "ModularFetch-4M-v2"
+    """the task id of the throughput figures"""
+    batch_sizes: tuple[int, ...] = (1, 64, 256, 1024)
+    """vmapped env batches"""
+    devices: int = _cores()
+    """host devices for the sharded figures (default: the core count); 1-device figures are
+    always measured too"""
+    scan_steps: int = 10
+    """env steps per dispatch (K)"""
+    steps: int | None = None
+    """timed env steps per env slot per repeat (rounded up to K); default: as many dispatches
+    as fill --min-time"""
+    min_time: float = 3.0
+    """seconds per timed repeat"""
+    repeats: int = 3
+    """timed repeats (the best is kept)"""
+    warmup: int = 2
+    """untimed dispatches after the first"""
+    distractor_tasks: tuple[str, ...] = ("ModularFetch-4M-v2", "ModularFetch-4M4D-v2",
+                                         "ModularFetch-4M12D-v2", "ModularFetch-4M-v1")
+    """the first is the 0-distractor base of the ratios"""
+    distractor_batch: int = 256
+    """vmapped envs of the distractor figures"""
+    distractor_devices: int | None = None
+    """device count for the distractor figures (default: --devices)"""
+    mujoco_threads: tuple[int, ...] = (1, 2)
+    """thread counts of the MuJoCo C reference"""
+    mujoco_rollouts: int = 8
+    """trajectories per mujoco.rollout call"""
+    mujoco_env_steps: int = 500
+    """env steps per MuJoCo trajectory"""
+    fetch_python: str = str(DEFAULT_FETCH_PYTHON)
+    """python of the Gymnasium-Robotics venv"""
+    fetch_steps: int = 5000
+    """timed Fetch steps per repeat"""
+    skip: tuple[Literal["throughput", "distractors", "mujoco", "fetch"], ...] = ()
+    """parts not to measure"""
+    timeout: float = 900.0
+    """seconds before one measurement's process is killed and recorded as 'timeout' (guards
+    against the batched-LAPACK hang)"""
+    jax_cache_dir: str | None = None
+    """enable JAX's persistent compilation cache here (compile times then measure cache
+    loads)"""
+    seed: int = 0
+    """the random actions' seed"""
+    quick: bool = False
+    """a few-minute run: batches 1 and 64, one short repeat each"""
+
+    def sized(self) -> "Args":
+        """The sizes measured: `--quick`'s, or as given."""
+        if not self.quick:
+            return self
+        return dataclasses.replace(self, batch_sizes=(1, 64), min_time=1.0, repeats=1,
+                                   distractor_batch=64, mujoco_env_steps=100, fetch_steps=1000)
+
+
+def parse_args(argv=None) -> Args:
+    return tyro.cli(Args, args=argv, prog="benchmarks/env_throughput.py",
+                    description=Args.__doc__).sized()
 
 
 def main(argv=None) -> None:
-    args = parse_args(argv)
-    if args.worker:
-        worker_main(json.loads(args.worker), args.worker_result)
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == [WORKER]:
+        worker_main(json.loads(argv[1]), argv[2])
         return
+    args = parse_args(argv)
     t_start = time.perf_counter()
     dis_devices = args.distractor_devices or args.devices
     report = {

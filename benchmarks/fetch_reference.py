@@ -8,7 +8,9 @@ Runs in its own venv (Fetch needs mujoco < 3.4; curious_bench pins mujoco 4.x):
 
 One env, one process, the C engine underneath: the usual way Fetch is used. Resets at the end of
 each episode (truncation at 50 steps) are part of the timed loop, as in any training loop. The last
-line of stdout is a JSON object {steps_per_s, ...}; env_throughput.py reads it.
+line of stdout is a JSON object {steps_per_s, ...}; env_throughput.py reads it. The one script
+whose options argparse parses: its venv holds Gymnasium-Robotics and not this project (nor
+tyro), so it may use the standard library only.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ had):
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import pathlib
 import sys
@@ -31,28 +31,44 @@ import jax.numpy as jnp
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import train_throughput  # noqa: E402  (the training measurement, shared)
 
-from curious_bench import provenance, tasks  # noqa: E402
+from curious_bench import cli, provenance, tasks  # noqa: E402
 from curious_bench.protocol import BUDGETS  # noqa: E402
 
 PAPER = BUDGETS["paper"]
 
 
-def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--task", default="ModularFetch-4M-v2")
-    p.add_argument("--env-batches", type=int, nargs="+", default=[1024, 4096, 16384])
-    p.add_argument("--seeds", type=int, nargs="+", default=[1, 10])
-    p.add_argument("--cycles", type=int, default=2, help="cycles per measured epoch")
-    p.add_argument("--out", type=pathlib.Path, required=True)
-    p.add_argument("--tiny", action="store_true",
-                   help="tiny sizes for a CPU smoke run (the test suite)")
-    args = p.parse_args(argv)
-    args.n_envs, args.updates, args.batch_size = PAPER.n_envs, PAPER.n_updates, PAPER.batch_size
-    args.n_eval, args.repeats, args.agent = 20, 2, "curious"
-    if args.tiny:
-        args.env_batches, args.seeds, args.cycles = [8], [2], 1
-        args.n_envs, args.updates, args.batch_size, args.n_eval, args.repeats = 2, 1, 16, 2, 1
-    return args
+@dataclasses.dataclass(frozen=True)
+class Args:
+    out: pathlib.Path
+    """the JSON record (rewritten after every measurement)"""
+    task: str = "ModularFetch-4M-v2"
+    """the task id"""
+    env_batches: tuple[int, ...] = (1024, 4096, 16384)
+    """vmapped env batches to time the env step at"""
+    seeds: tuple[int, ...] = (1, 10)
+    """seed counts to time training at"""
+    cycles: int = 2
+    """cycles per measured epoch"""
+    tiny: bool = False
+    """tiny sizes for a CPU smoke run (the test suite)"""
+
+    def check(self) -> None:
+        cli.check_at_least(1, cycles=self.cycles, env_batches=min(self.env_batches, default=0),
+                           seeds=min(self.seeds, default=0))
+
+    def sized(self) -> "Args":
+        """The sizes measured: `--tiny`'s, or as given."""
+        return dataclasses.replace(self, env_batches=(8,), seeds=(2,), cycles=1) \
+            if self.tiny else self
+
+    def training(self) -> train_throughput.Args:
+        """The training measurement: the paper's ratio and batch (`--tiny`: tiny ones)."""
+        if self.tiny:
+            return train_throughput.Args(task=self.task, agent="curious", n_envs=2, cycles=1,
+                                         updates=1, batch_size=16, n_eval=2, repeats=1)
+        return train_throughput.Args(task=self.task, agent="curious", n_envs=PAPER.n_envs,
+                                     cycles=self.cycles, updates=PAPER.n_updates,
+                                     batch_size=PAPER.batch_size, n_eval=20, repeats=2)
 
 
 def env_rate(task: str, batch: int, steps: int = 50) -> dict:
@@ -92,11 +108,11 @@ def write(record: dict, out: pathlib.Path) -> None:
     tmp.replace(out)
 
 
-def main(argv=None) -> dict:
-    args = parse_args(argv)
+def run(args: Args) -> dict:
+    args, training = args.sized(), args.training()
     record = {"command": "python " + " ".join(["benchmarks/gpu_check.py", *sys.argv[1:]]),
-              "args": {k: str(v) if isinstance(v, pathlib.Path) else v
-                       for k, v in vars(args).items()},
+              "args": train_throughput.args_record(args),
+              "train_args": train_throughput.args_record(training),
               **train_throughput.environment(), "devices": [str(d) for d in jax.devices()],
               "env": [], "train": []}
     for batch in args.env_batches:
@@ -105,11 +121,11 @@ def main(argv=None) -> dict:
               flush=True)
         write(record, args.out)
     for n_seeds in args.seeds:
-        result = train_throughput.measure(args, n_seeds)
-        result["paper_cell_hours"] = paper_cell_hours(result, args.n_eval, args.cycles)
+        result = train_throughput.measure(training, n_seeds)
+        result["paper_cell_hours"] = paper_cell_hours(result, training.n_eval, training.cycles)
         result["peak_memory_bytes"] = provenance.peak_memory()
         record["train"].append(result)
-        print(f"train {n_seeds} seed(s) at batch {args.batch_size}: "
+        print(f"train {n_seeds} seed(s) at batch {training.batch_size}: "
               f"{result['env_steps_per_s']:,.0f} env steps/s, compile {result['compile_s']:.0f} s,"
               f" paper cell ~{result['paper_cell_hours']:.1f} h", flush=True)
         write(record, args.out)
@@ -118,6 +134,10 @@ def main(argv=None) -> dict:
     return record
 
 
+def main(argv: list[str] | None = None) -> int:
+    return cli.script_main(Args, run, argv, prog="benchmarks/gpu_check.py", description=__doc__)
+
+
 if __name__ == "__main__":
     jnp.zeros(())  # initialise the backend before timing anything
-    main()
+    sys.exit(main())

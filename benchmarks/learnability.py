@@ -30,19 +30,21 @@ table, with the lift probe's success on goals in the air where the record has on
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import pathlib
 import sys
+from typing import Annotated, Union
 
 import numpy as np
+import tyro
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from learner_peak import update_cost  # noqa: E402  (XLA's FLOP count of one update)
 
-from curious_bench import leaderboard, stats, tasks  # noqa: E402
+from curious_bench import cli, leaderboard, stats, tasks  # noqa: E402
 from curious_bench.baselines import agents  # noqa: E402
+from curious_bench.core.errors import UserError  # noqa: E402
 from curious_bench.store import Store, Trial  # noqa: E402
 
 THRESHOLDS = stats.COMPETENCE_THRESHOLDS  # the study table's success levels
@@ -213,34 +215,59 @@ def epoch_table(groups: dict[leaderboard.Key, list[Trial]], epoch: int) -> str:
     return "\n".join(rows)
 
 
-def main(argv=None) -> None:
-    argv = sys.argv[1:] if argv is None else argv
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    sub = p.add_subparsers(dest="command", required=True)
-    study = sub.add_parser("study", help="the learner-efficiency table")
-    study.add_argument("--out", type=pathlib.Path, default=None, help="markdown file to write")
-    at_epoch = sub.add_parser("table", help="each group's success at one epoch")
-    at_epoch.add_argument("--epoch", type=int, required=True)
-    for s in (study, at_epoch):
-        s.add_argument("--protocol-prefix", default="",
-                       help="only protocols whose name starts with this")
-        s.add_argument("stores", type=pathlib.Path, nargs="+")
-    args = p.parse_args(argv)
-    groups = read(args.stores, args.protocol_prefix)
+@dataclasses.dataclass(frozen=True)
+class Study:
+    """The learnability table: per group a summary row, then each seed's times."""
+
+    stores: tyro.conf.Positional[tuple[pathlib.Path, ...]]
+    """results stores to read"""
+    out: pathlib.Path | None = None
+    """the markdown file to write"""
+    protocol_prefix: str = ""
+    """only protocols whose name starts with this"""
+
+
+@dataclasses.dataclass(frozen=True)
+class Table:
+    """Each group's success at one epoch (the fidelity ablation's table)."""
+
+    stores: tyro.conf.Positional[tuple[pathlib.Path, ...]]
+    """results stores to read"""
+    epoch: int
+    """the epoch to read"""
+    protocol_prefix: str = ""
+    """only protocols whose name starts with this"""
+
+    def check(self) -> None:
+        cli.check_at_least(1, epoch=self.epoch)
+
+
+Command = Union[Annotated[Study, tyro.conf.subcommand("study")],
+                Annotated[Table, tyro.conf.subcommand("table")]]
+
+
+def run(args: Study | Table, command: str = "") -> None:
+    groups = read(list(args.stores), args.protocol_prefix)
     if not groups:
-        p.error(f"no finished trials in {', '.join(map(str, args.stores))}"
-                + (f" of protocols {args.protocol_prefix}*" if args.protocol_prefix else ""))
-    if args.command == "table":
-        if args.epoch < 1:
-            p.error(f"--epoch must be >= 1, got {args.epoch}")
+        raise UserError(f"no finished trials in {', '.join(map(str, args.stores))}"
+                        + (f" of protocols {args.protocol_prefix}*" if args.protocol_prefix
+                           else ""))
+    if isinstance(args, Table):
         print(epoch_table(groups, args.epoch))
         return
-    text = study_table(groups, command="python benchmarks/learnability.py " + " ".join(argv))
+    text = study_table(groups, command=command)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text)
     print(text)
 
 
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    command = "python benchmarks/learnability.py " + " ".join(argv)
+    return cli.script_main(Command, lambda args: run(args, command), argv,
+                           prog="benchmarks/learnability.py", description=__doc__)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -20,7 +20,7 @@ The learner's sample-updates/s (B / update time) is the figure the CPU tiers are
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import datetime
 import json
 import os
@@ -33,21 +33,33 @@ import jax.numpy as jnp
 import mujoco
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from train_throughput import timed  # noqa: E402  (median of repeats after a warm-up, shared)
+from train_throughput import (  # noqa: E402  (shared: median of repeats after a warm-up)
+    args_record,
+    timed,
+)
 
-from curious_bench import provenance, tasks  # noqa: E402
+from curious_bench import cli, provenance, tasks  # noqa: E402
 from curious_bench.baselines import ddpg, goal_layouts, replay  # noqa: E402
 
 
-def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--task", default="ModularFetch-4M-v2")
-    p.add_argument("--batch", type=int, default=4864, help="minibatch rows per update")
-    p.add_argument("--physics-batch", type=int, default=1024)
-    p.add_argument("--c-steps", type=int, default=2000, help="MuJoCo C env steps to time")
-    p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--out", type=pathlib.Path, default=None)
-    return p.parse_args(argv)
+@dataclasses.dataclass(frozen=True)
+class Args:
+    task: str = "ModularFetch-4M-v2"
+    """the task id (its shapes; its physics, for a Fetch id)"""
+    batch: int = 4864
+    """minibatch rows per update"""
+    physics_batch: int = 1024
+    """vmapped envs for the MJX step"""
+    c_steps: int = 2000
+    """MuJoCo C env steps to time"""
+    repeats: int = 5
+    """timed calls per program (their median is kept)"""
+    out: pathlib.Path | None = None
+    """the JSON record to write"""
+
+    def check(self) -> None:
+        cli.check_at_least(1, batch=self.batch, physics_batch=self.physics_batch,
+                           c_steps=self.c_steps, repeats=self.repeats)
 
 
 def layer_shapes(input_size: int, action_size: int, hidden) -> list[tuple[int, int]]:
@@ -136,15 +148,13 @@ def physics(env, batch: int, c_steps: int, repeats: int) -> dict:
             "mjx_per_core_over_c": mjx_rate / cores * c_s}
 
 
-def main(argv=None) -> dict:
-    args = parse_args(argv)
+def run(args: Args) -> dict:
     env = tasks.make(args.task)
     shapes = layer_shapes(goal_layouts.MODULAR.input_size(env.observation_size,
                                                           env.num_modules),
                           env.action_size, ddpg.DDPGConfig().hidden)
     record = {"command": "python benchmarks/learner_peak.py",
-              "args": {k: (str(v) if isinstance(v, pathlib.Path) else v)
-                       for k, v in vars(args).items()},
+              "args": args_record(args),
               "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
               "device": provenance.device_description(), "versions": provenance.library_versions(),
               "cpu_cores": len(os.sched_getaffinity(0))}
@@ -171,5 +181,9 @@ def main(argv=None) -> dict:
     return record
 
 
+def main(argv: list[str] | None = None) -> int:
+    return cli.script_main(Args, run, argv, prog="benchmarks/learner_peak.py", description=__doc__)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -9,18 +9,23 @@ check of tests/test_scripted.py, counted instead of asserted).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime
 import json
 import pathlib
+import sys
+from typing import Literal
 
 import jax
 import numpy as np
 
-from curious_bench import provenance, tasks
+from curious_bench import cli, provenance, tasks
+from curious_bench.core.errors import UserError
 from curious_bench.tasks import scene, scripted
 from curious_bench.tasks.config import ORIGINAL_SETTINGS
+
+OriginalOption = Literal[tuple(sorted(ORIGINAL_SETTINGS))]  # a task option the original sets
+_PHYSICS = scene.PhysicsSettings()
 
 
 def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> dict:
@@ -60,27 +65,46 @@ def markdown_table(path: pathlib.Path) -> str:
     return "\n".join(rows)
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--timestep", type=float, default=scene.PhysicsSettings.timestep)
-    p.add_argument("--substeps", type=int, default=scene.PhysicsSettings.n_substeps)
-    p.add_argument("--iterations", type=int, default=scene.PhysicsSettings.solver_iterations)
-    p.add_argument("--ls-iterations", type=int, default=scene.PhysicsSettings.ls_iterations)
-    p.add_argument("--impratio", type=float, default=scene.PhysicsSettings.impratio)
-    p.add_argument("--original", nargs="*", default=[], choices=sorted(ORIGINAL_SETTINGS),
-                   help="task options set to the original code's value (TaskConfig)")
-    p.add_argument("--episodes", type=int, default=32)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=pathlib.Path, default=None,
-                   help="append the record as one JSON line to this file")
-    p.add_argument("--table", type=pathlib.Path, default=None,
-                   help="print the markdown table of the records in this file and exit")
-    args = p.parse_args()
+@dataclasses.dataclass(frozen=True)
+class Args:
+    timestep: float = _PHYSICS.timestep
+    """physics timestep, seconds"""
+    substeps: int = _PHYSICS.n_substeps
+    """physics substeps per control step"""
+    iterations: int = _PHYSICS.solver_iterations
+    """solver iterations"""
+    ls_iterations: int = _PHYSICS.ls_iterations
+    """line-search iterations"""
+    impratio: float = _PHYSICS.impratio
+    """frictional-to-normal impedance ratio"""
+    original: tuple[OriginalOption, ...] = ()
+    """task options set to the original code's value (TaskConfig)"""
+    episodes: int = 32
+    """scripted episodes (starts) per module"""
+    seed: int = 0
+    """the starts' seed"""
+    out: pathlib.Path | None = None
+    """append the record as one JSON line to this file"""
+    table: pathlib.Path | None = None
+    """print the markdown table of the records in this file and exit"""
+
+    def physics(self) -> scene.PhysicsSettings:
+        try:
+            return scene.PhysicsSettings(self.timestep, self.substeps, self.iterations,
+                                         self.ls_iterations, self.impratio)
+        except ValueError as e:
+            raise UserError(str(e)) from None
+
+    def check(self) -> None:
+        self.physics()
+        cli.check_at_least(1, episodes=self.episodes)
+
+
+def run(args: Args) -> None:
     if args.table is not None:
         print(markdown_table(args.table))
         return
-    physics = scene.PhysicsSettings(args.timestep, args.substeps, args.iterations,
-                                    args.ls_iterations, args.impratio)
+    physics = args.physics()
     options = {name: ORIGINAL_SETTINGS[name] for name in args.original}
     config = dataclasses.replace(tasks.paper_task(0), physics=physics, **options)
     result = success_per_module(config, args.episodes, args.seed)
@@ -94,5 +118,10 @@ def main() -> None:
             f.write(json.dumps(record) + "\n")
 
 
+def main(argv: list[str] | None = None) -> int:
+    return cli.script_main(Args, run, argv, prog="benchmarks/scripted_settings.py",
+                           description=__doc__)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -26,17 +26,18 @@ process; the parts are timed on one device only.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import datetime
 import json
 import os
 import pathlib
 import statistics
+import sys
 import time
 
 import jax
 
-from curious_bench import provenance, tasks
+from curious_bench import cli, provenance, tasks
 from curious_bench.baselines import agents
 from curious_bench.baselines import train as tr
 from curious_bench.seed_sharding import SeedProgram, use_host_devices
@@ -44,21 +45,49 @@ from curious_bench.seed_sharding import SeedProgram, use_host_devices
 ORIGINAL_STEPS_PER_CORE = 11.0
 
 
-def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--task", default="ModularFetch-4M-v2")
-    p.add_argument("--agent", default="muvfa-random")
-    p.add_argument("--seeds", type=int, nargs="+", default=[1, 4])
-    p.add_argument("--n-envs", type=int, default=38)
-    p.add_argument("--cycles", type=int, default=2)
-    p.add_argument("--updates", type=int, default=100)
-    p.add_argument("--batch-size", type=int, default=256)
-    p.add_argument("--n-eval", type=int, default=20)
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--devices", type=int, nargs="+", default=[1],
-                   help="device counts to spread each seed count over")
-    p.add_argument("--out", type=pathlib.Path, default=None)
-    return p.parse_args(argv)
+@dataclasses.dataclass(frozen=True)
+class Args:
+    task: str = "ModularFetch-4M-v2"
+    """the task id"""
+    agent: str = "muvfa-random"
+    """the agent, a registered name"""
+    seeds: tuple[int, ...] = (1, 4)
+    """seed counts to measure, each vmapped in one program"""
+    n_envs: int = 38
+    """episodes per cycle (the paper's 19 workers x 2)"""
+    cycles: int = 2
+    """cycles per measured epoch"""
+    updates: int = 100
+    """DDPG updates per cycle"""
+    batch_size: int = 256
+    """rows per update"""
+    n_eval: int = 20
+    """evaluation rollouts per epoch"""
+    repeats: int = 3
+    """timed calls per program (their median is kept)"""
+    devices: tuple[int, ...] = (1,)
+    """device counts to spread each seed count over"""
+    out: pathlib.Path | None = None
+    """the JSON record to write (rewritten after every measurement)"""
+
+    def check(self) -> None:
+        cli.check_at_least(1, n_envs=self.n_envs, cycles=self.cycles, updates=self.updates,
+                           batch_size=self.batch_size, n_eval=self.n_eval,
+                           repeats=self.repeats, seeds=min(self.seeds, default=0),
+                           devices=min(self.devices, default=0))
+
+    def train_config(self) -> tr.TrainConfig:
+        """One measured epoch; the buffer holds four epochs' episodes (at least 64)."""
+        return tr.TrainConfig(n_envs=self.n_envs, n_epochs=1, cycles_per_epoch=self.cycles,
+                              n_updates=self.updates, batch_size=self.batch_size,
+                              buffer_episodes=max(4 * self.n_envs * self.cycles, 64),
+                              n_eval=self.n_eval)
+
+
+def args_record(args) -> dict:
+    """A typed config as JSON-ready data for a record (paths as strings)."""
+    return {k: (str(v) if isinstance(v, pathlib.Path) else v)
+            for k, v in dataclasses.asdict(args).items()}
 
 
 def timed(fn, *args, repeats: int) -> float:
@@ -100,12 +129,9 @@ def part_programs(trainer: tr.Trainer):
             (("physics", physics), ("updates", updates), ("eval", evaluation))}
 
 
-def measure(args, n_seeds: int, n_devices: int = 1) -> dict:
+def measure(args: Args, n_seeds: int, n_devices: int = 1) -> dict:
     env = tasks.make(args.task)
-    config = tr.TrainConfig(n_envs=args.n_envs, n_epochs=1, cycles_per_epoch=args.cycles,
-                            n_updates=args.updates, batch_size=args.batch_size,
-                            buffer_episodes=max(4 * args.n_envs * args.cycles, 64),
-                            n_eval=args.n_eval)
+    config = args.train_config()
     trainer = tr.make_train(env, config, agents.get(args.agent))
     state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), n_seeds))
     start = time.perf_counter()
@@ -139,13 +165,11 @@ def environment() -> dict:
     }
 
 
-def main(argv=None):
-    args = parse_args(argv)
+def run(args: Args) -> dict:
     if max(args.devices) > 1:  # before JAX's backend starts
         use_host_devices(max(args.devices))
-    record = {"command": "python benchmarks/train_throughput.py", "args": {
-        k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in vars(args).items()},
-        **environment(), "results": []}
+    record = {"command": "python benchmarks/train_throughput.py", "args": args_record(args),
+              **environment(), "results": []}
     for n_seeds, n_devices in [(s, d) for s in args.seeds for d in args.devices]:
         result = measure(args, n_seeds, n_devices)
         record["results"].append(result)
@@ -161,5 +185,10 @@ def main(argv=None):
     return record
 
 
+def main(argv: list[str] | None = None) -> int:
+    return cli.script_main(Args, run, argv, prog="benchmarks/train_throughput.py",
+                           description=__doc__)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -19,7 +19,7 @@ import signal
 import sys
 import threading
 import typing
-from typing import Annotated, Literal
+from typing import Annotated, Callable, Literal
 
 import tyro
 
@@ -383,6 +383,28 @@ def main(argv: list[str] | None = None) -> int:
               + f"; rerun: curious-bench {shlex.join(args)}", file=sys.stderr)
         return 128 + e.signum
     return status if isinstance(status, int) else 0  # a command may return its exit status
+
+
+def script_main(args_type: type, run: Callable, argv: list[str] | None = None, *,
+                prog: str, description: str = "") -> int:
+    """A benchmark script's command line, built as the subcommands are: `args_type` (a
+    dataclass whose fields document themselves) parsed by tyro, its `check()` run where it has
+    one (tyro would box an error raised while building it), then `run(args)`. Bad input is one
+    line and exit status 2, SIGINT / SIGTERM one line and 130 / 143, as for `curious-bench`."""
+    try:
+        with _signals_raise_interrupted():
+            args = tyro.cli(args_type, args=argv, prog=prog,
+                            description=description.split("\n\n")[0])
+            getattr(args, "check", lambda: None)()
+            run(args)
+    except UserError as e:
+        print(f"{prog}: error: {(str(e).splitlines() or [type(e).__name__])[0]}",
+              file=sys.stderr)
+        return 2
+    except Interrupted as e:
+        print(f"{prog}: interrupted by {signal.Signals(e.signum).name}", file=sys.stderr)
+        return 128 + e.signum
+    return 0
 
 
 def entry() -> None:

@@ -3,6 +3,7 @@ persistent compilation cache is on, so a second run of the suite skips most comp
 
 import importlib.util
 import pathlib
+import sys
 
 import pytest
 
@@ -49,6 +50,7 @@ def benchmark_script():
         path = pathlib.Path(__file__).parents[1] / folder / f"{name}.py"
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # a dataclass's string annotations resolve through it
         spec.loader.exec_module(module)
         return module
 

@@ -281,3 +281,19 @@ def test_console_script_exits_nonzero():
     assert res.returncode == 2
     assert res.stderr.strip().splitlines() == [res.stderr.strip()]
     assert "unknown task" in res.stderr
+
+
+@pytest.mark.parametrize("script, argv, message", [
+    ("cholesky_ab", ["--batch", "100"], "--batch above 64 risks the batched-LAPACK deadlock"),
+    ("scripted_settings", ["--timestep", "0"], "timestep must be > 0.0, got 0.0"),
+    ("train_throughput", ["--repeats", "0"], "--repeats must be >= 1, got 0"),
+    ("developmental", ["--out", "x.json", "--chunk-epochs", "0"], "--chunk-epochs must be >= 1"),
+])
+def test_a_benchmark_script_refuses_bad_input_in_one_line(benchmark_script, capsys, script,
+                                                          argv, message):
+    """The scripts' options are typed configs parsed as the CLI's are: a bad value is one line
+    and exit status 2, before anything is built or timed."""
+    assert benchmark_script(script).main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"benchmarks/{script}.py: error: ") and message in err
+    assert len(err.splitlines()) == 1

@@ -20,7 +20,7 @@ def test_record_and_figure_every_chunk_then_resume(benchmark_script, tmp_path, c
     out = tmp_path / "dev.json"
     args = ["--protocol", "smoke", "--task", "PointPush-Standin-v1", "--agent", "curious",
             "--chunk-epochs", "1", "--work-dir", str(tmp_path / "work"), "--out", str(out)]
-    bench.main(args)
+    assert bench.main(args) == 0
     assert capsys.readouterr().out.count("env steps, success") == 2  # one line per chunk
     record = json.loads(out.read_text())
     n = len(record["modules"])
@@ -33,12 +33,12 @@ def test_record_and_figure_every_chunk_then_resume(benchmark_script, tmp_path, c
     directory = tmp_path / "work" / "checkpoints" / record["cell_id"]
     checkpoint.delete(directory, 2)
     out.unlink()
-    bench.main(args)
+    assert bench.main(args) == 0
     assert capsys.readouterr().out.count("env steps, success") == 1
     resumed = json.loads(out.read_text())
     assert {k: v for k, v in resumed.items() if k != "wall_s"} == \
         {k: v for k, v in record.items() if k != "wall_s"}
     out.unlink()  # the cell is done: nothing is trained, and its record is written again
-    bench.main(args)
+    assert bench.main(args) == 0
     assert capsys.readouterr().out.count("env steps, success") == 1
     assert json.loads(out.read_text())["eval_success"] == record["eval_success"]

@@ -7,7 +7,7 @@ import json
 def test_gpu_check_tiny_writes_its_record(benchmark_script, tmp_path):
     module = benchmark_script("gpu_check")
     out = tmp_path / "gpu_check.json"
-    module.main(["--tiny", "--task", "PointPush-Standin-v1", "--out", str(out)])
+    assert module.main(["--tiny", "--task", "PointPush-Standin-v1", "--out", str(out)]) == 0
     record = json.loads(out.read_text())
     assert [r["batch"] for r in record["env"]] == [8]
     assert all(r["env_steps_per_s"] > 0 and r["compile_s"] > 0 for r in record["env"])

@@ -13,8 +13,8 @@ def test_layer_shapes_are_the_actor_and_critic_denses(benchmark_script):
 def test_tiny_run_writes_consistent_ratios(benchmark_script, tmp_path):
     # The stand-in has no MuJoCo model, so the physics part is skipped (it runs on Fetch ids)
     out = tmp_path / "peak.json"
-    benchmark_script("learner_peak").main(["--task", "PointPush-Standin-v1", "--batch", "64",
-                                           "--repeats", "2", "--out", str(out)])
+    assert benchmark_script("learner_peak").main(["--task", "PointPush-Standin-v1", "--batch",
+                                                  "64", "--repeats", "2", "--out", str(out)]) == 0
     r = json.loads(out.read_text())
     m, lr = r["matmul"], r["learner"]
     assert "physics" not in r
