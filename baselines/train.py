@@ -97,7 +97,7 @@ class SensorPerturbation:
     def obs_offset(self, env) -> np.ndarray:
         names = list(env.config.module_names)
         if self.module not in names:
-            raise ValueError(f"perturbation names module {self.module!r}; the task's modules: "
+            raise UserError(f"perturbation names module {self.module!r}; the task's modules: "
                              f"{', '.join(names)}")
         return env.sensor_offset(names.index(self.module), self.offset)
 

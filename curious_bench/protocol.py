@@ -431,6 +431,14 @@ def jsonable(x: Any) -> Any:
     return x
 
 
+LEARNER_KEY = "learner_preset"  # a resolved config's learner preset, where not `original`
+
+
+def learner_of(config: dict) -> str:
+    """The learner preset a stored resolved config ran with."""
+    return config.get(LEARNER_KEY, agent_registry.ORIGINAL_LEARNER.name)
+
+
 def resolved_config(cell: CellSpec, seed: int | None = None) -> dict:
     """Everything a trial's result depends on, JSON-ready (stored with every trial)."""
     out = {
@@ -442,7 +450,7 @@ def resolved_config(cell: CellSpec, seed: int | None = None) -> dict:
     if cell.perturbation is not None:  # only when set: unperturbed trials keep their ids
         out["perturbation"] = jsonable(cell.perturbation)
     if cell.learner != agent_registry.ORIGINAL_LEARNER.name:  # likewise
-        out["learner_preset"] = cell.learner
+        out[LEARNER_KEY] = cell.learner
     if seed is not None:
         out["seed"] = int(seed)
     return out

@@ -12,10 +12,10 @@ import pathlib
 import jax
 
 from curious_bench import tasks
-from curious_bench.baselines import agents, checkpoint, train
+from curious_bench.baselines import checkpoint, train
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
 from curious_bench.core.errors import UserError
-from curious_bench.protocol import CellSpec, cell_id
+from curious_bench.protocol import CellSpec, cell_id, learner_of
 from curious_bench.runner import seed_keys
 from curious_bench.store import Store
 
@@ -38,7 +38,7 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
         fault["module"], fault["after_epochs"], tuple(fault["offset"]))
     cell = CellSpec(meta["task"], meta["agent"], seeds, TrainConfig(**budget), meta["protocol"],
                     meta["protocol_version"], perturbation,
-                    config.get("learner_preset", agents.ORIGINAL_LEARNER.name))
+                    learner_of(config))
     if cell_id(cell) != meta["cell_id"]:
         raise UserError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
                          "registry changed since it ran)")

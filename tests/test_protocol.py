@@ -231,13 +231,13 @@ def test_a_learner_preset_sets_every_agents_networks_and_only_its_protocols_ids(
     develop = proto.get_protocol("develop")
     cell = develop.cells(agents=("curious",))[0]
     assert cell.agent.ddpg.hidden == (128, 128, 128)
-    assert proto.resolved_config(cell)["learner_preset"] == "small"
+    assert proto.learner_of(proto.resolved_config(cell)) == "small"
     assert proto.resolved_config(cell)["agent"]["ddpg"]["hidden"] == [128, 128, 128]
     # the same cell under the original preset: other networks, another id
     original = dataclasses.replace(cell, learner="original")
     assert original.agent.ddpg.hidden == (256, 256, 256)
     assert proto.trial_id(original, 0) != proto.trial_id(cell, 0)
-    assert "learner_preset" not in proto.resolved_config(original)
+    assert proto.LEARNER_KEY not in proto.resolved_config(original)
 
 
 def test_a_protocol_must_give_its_learner_presets_batch_and_updates_per_episode():
