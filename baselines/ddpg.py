@@ -163,3 +163,32 @@ class DDPG:
             explore=lambda key, action: explore(key, action, hp),
             update=lambda learner, batch, key: update(learner, hp, batch),
             end_cycle=lambda learner: polyak_update(learner, hp))
+
+
+def compiled_update(env, batch: int, config: DDPGConfig):
+    """(compiled `update`, learner, minibatch, XLA's FLOP count of one update) at `batch` rows
+    of random transitions on `env`'s shapes with `config`'s networks (M-UVFA layout): what an
+    update costs, for the learner-peak benchmark and the learnability table."""
+    learner = jax.jit(init, static_argnums=(1, 2, 3, 4, 5))(
+        jax.random.PRNGKey(0), env.observation_size, env.num_modules, env.action_size, config,
+        goal_layouts.MODULAR)
+    key = jax.random.split(jax.random.PRNGKey(1), 4)
+    minibatch = Transitions(
+        obs=jax.random.normal(key[0], (batch, env.observation_size)),
+        action=jax.random.uniform(key[1], (batch, env.action_size), minval=-1, maxval=1),
+        next_obs=jax.random.normal(key[2], (batch, env.observation_size)),
+        module=jax.random.randint(key[3], (batch,), 0, env.num_modules),
+        goal=jnp.zeros((batch, 3)), next_goal=jnp.zeros((batch, 3)),
+        reward=-jnp.ones((batch,)), episode=jnp.zeros(batch, jnp.int32),
+        t=jnp.zeros(batch, jnp.int32), future_t=jnp.ones(batch, jnp.int32),
+        relabelled=jnp.zeros(batch, bool))
+    compiled = jax.jit(lambda lr, b: update(lr, config, b)[0]).lower(learner, minibatch).compile()
+    analysis = compiled.cost_analysis()
+    analysis = analysis[0] if isinstance(analysis, (list, tuple)) else analysis
+    return compiled, learner, minibatch, float(analysis.get("flops", float("nan")))
+
+
+def flops_per_sample_update(env, config: DDPGConfig, batch: int) -> float:
+    """XLA's FLOP count of one compiled update at `batch` rows, over the batch."""
+    return compiled_update(env, batch, config)[3] / batch
+

@@ -39,7 +39,7 @@ from train_throughput import (  # noqa: E402  (shared: median of repeats after a
 )
 
 from curious_bench import cli, provenance, tasks  # noqa: E402
-from curious_bench.baselines import ddpg, goal_layouts, replay  # noqa: E402
+from curious_bench.baselines import ddpg, goal_layouts  # noqa: E402
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,38 +86,9 @@ def matmul_peak(shapes, batch: int, repeats: int) -> dict:
     return {"flops": flops, "seconds": seconds, "flops_per_s": flops / seconds}
 
 
-def _compiled_update(env, batch: int, hp: ddpg.DDPGConfig):
-    """(compiled DDPG update, learner, minibatch, XLA's FLOP count) at `batch` rows."""
-    layout = goal_layouts.MODULAR
-    learner = jax.jit(ddpg.init, static_argnums=(1, 2, 3, 4, 5))(
-        jax.random.PRNGKey(0), env.observation_size, env.num_modules, env.action_size, hp,
-        layout)
-    key = jax.random.split(jax.random.PRNGKey(1), 4)
-    minibatch = replay.Transitions(
-        obs=jax.random.normal(key[0], (batch, env.observation_size)),
-        action=jax.random.uniform(key[1], (batch, env.action_size), minval=-1, maxval=1),
-        next_obs=jax.random.normal(key[2], (batch, env.observation_size)),
-        module=jax.random.randint(key[3], (batch,), 0, env.num_modules),
-        goal=jnp.zeros((batch, 3)), next_goal=jnp.zeros((batch, 3)),
-        reward=-jnp.ones((batch,)), episode=jnp.zeros(batch, jnp.int32),
-        t=jnp.zeros(batch, jnp.int32), future_t=jnp.ones(batch, jnp.int32),
-        relabelled=jnp.zeros(batch, bool))
-    step = jax.jit(lambda lr, b: ddpg.update(lr, hp, b)[0])
-    compiled = step.lower(learner, minibatch).compile()
-    analysis = compiled.cost_analysis()
-    analysis = analysis[0] if isinstance(analysis, (list, tuple)) else analysis
-    return compiled, learner, minibatch, float(analysis.get("flops", float("nan")))
-
-
-def update_cost(env, hp: ddpg.DDPGConfig, batch: int) -> float:
-    """FLOPs per sample-update: XLA's count for one compiled DDPG update at `batch` rows on
-    `env`'s shapes with `hp`'s networks, over the batch."""
-    return _compiled_update(env, batch, hp)[3] / batch
-
-
 def learner_update(env, batch: int, repeats: int) -> dict:
     hp = ddpg.DDPGConfig()
-    compiled, learner, minibatch, flops = _compiled_update(env, batch, hp)
+    compiled, learner, minibatch, flops = ddpg.compiled_update(env, batch, hp)
     seconds = timed(compiled, learner, minibatch, repeats=repeats)
     shapes = layer_shapes(goal_layouts.MODULAR.input_size(env.observation_size,
                                                           env.num_modules),

@@ -1,5 +1,5 @@
-"""The `curious-bench` command line (tyro subcommands): run, leaderboard, scaling, compare, list,
-render.
+"""The `curious-bench` command line (tyro subcommands): run, leaderboard, scaling,
+learnability, compare, list, render.
 
 Every bad input (a `curious_bench.core.errors.UserError`) exits with status 2 and one line on
 stderr, `curious-bench: error: <reason>`. Ctrl-C (SIGINT) and SIGTERM stop a command with one line
@@ -232,6 +232,44 @@ def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "results/leaderboard"
         print(path)
 
 
+def learnability(store: tuple[str, ...], out: str | None = None, protocol_prefix: str = "",
+                 at_epoch: int | None = None) -> None:
+    """The learnability table, one module alone per learner: the sample-updates, env steps and
+    wall time until eval success first reached 0.5 and 0.9, per group and seed, with the FLOPs
+    of one sample-update; from any results stores (the learnability protocols', the legacy
+    records' in leaderboard/legacy/learnability/records.sqlite).
+
+    Args:
+        store: the results stores to read.
+        out: the Markdown file to write (default: print it only).
+        protocol_prefix: only the protocols whose name starts with this.
+        at_epoch: instead, each group's eval success per seed at this epoch (the fidelity
+            ablation's table).
+    """
+    from curious_bench import learnability as view
+
+    check_at_least(1, at_epoch=at_epoch)
+    for path in store:
+        if not pathlib.Path(path).is_file():
+            raise CliError(f"no results store at {path}")
+    groups = view.read([pathlib.Path(p) for p in store], protocol_prefix)
+    if not groups:
+        raise CliError(f"no finished trials in {', '.join(store)}"
+                       + (f" of protocols {protocol_prefix}*" if protocol_prefix else ""))
+    if at_epoch is not None:
+        print(view.epoch_table(groups, at_epoch))
+        return
+    command = shlex.join(["curious-bench", "learnability", "--store", *store,
+                          *(["--out", out] if out else []),
+                          *(["--protocol-prefix", protocol_prefix] if protocol_prefix else [])])
+    text = view.study_table(groups, command)
+    if out is not None:
+        _check_dir_writable(pathlib.Path(out).parent, "output directory")
+        pathlib.Path(out).parent.mkdir(parents=True, exist_ok=True)
+        pathlib.Path(out).write_text(text)
+    print(text)
+
+
 def scaling(study: str = "reduced", store: str | None = None, out: str | None = None,
             work_dir: str = DEFAULT_WORK_DIR, pool: Executor = ExecutorOptions()) -> None:
     """The scaling study: results and cost against the number of modules, in two series
@@ -331,8 +369,8 @@ def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str 
           f"{'succeeded' if episode.success[-1] > 0 else 'did not succeed'})")
 
 
-COMMANDS = {"run": run, "leaderboard": leaderboard, "scaling": scaling, "compare": compare,
-            "list": list_, "render": render}
+COMMANDS = {"run": run, "leaderboard": leaderboard, "scaling": scaling,
+            "learnability": learnability, "compare": compare, "list": list_, "render": render}
 
 
 _ARG_LINE = re.compile(r"^(\s*)\S")

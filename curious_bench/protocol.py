@@ -348,7 +348,7 @@ def _protocols() -> dict[str, Protocol]:
                             primary=PrimaryMeasure(("push0", "push1"), 0.5, "curious",
                                                    "muvfa-random", alpha=0.01)),
         # One module alone (issue 28: learnability runs through the runner into a store): is
-        # it learnable at this budget, and at what cost (`benchmarks/learnability.py study`)?
+        # it learnable at this budget, and at what cost (`curious-bench learnability`)?
         "learnability": Protocol("learnability", 1, "one cube module alone at the original's "
                                  "learner budget (batch 4 864): Push, and Pick&Place with half "
                                  "its goals on the table; 2 seeds, hours of a 2-core CPU each",

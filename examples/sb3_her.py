@@ -10,7 +10,7 @@ The default run is a short check that everything connects, not a learning result
 unbatched env and takes one update per step, so on a 2-core CPU 3 000 steps took 547 s (torch
 2.14.1, SB3 2.9.2, with another job running; eval success 0.2 on Push, about what a policy that
 leaves the cube gets). Reach is learned in about 10^4-10^5 env steps, Push needs about 10^6 at
-the Baselines budget (`benchmarks/learnability.py` has what this project's own learner needs).
+the Baselines budget (`curious-bench learnability` has what this project's own learner needs).
 """
 
 from __future__ import annotations

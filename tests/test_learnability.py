@@ -7,9 +7,10 @@ import pathlib
 import numpy as np
 import pytest
 
+from curious_bench import cli, stats
 from curious_bench import leaderboard as lb
+from curious_bench import learnability as view
 from curious_bench import protocol as proto
-from curious_bench import stats
 from curious_bench import store as st
 
 LEGACY = pathlib.Path(__file__).parents[1] / "leaderboard" / "legacy" / "learnability"
@@ -69,11 +70,10 @@ def test_the_committed_legacy_store_holds_every_legacy_record(importer):
     assert len(stored) == sum(json.loads(p.read_text())["identity"]["seeds"] for p in paths)
 
 
-def test_the_study_table_reads_times_from_the_store(importer, benchmark_script, tmp_path):
-    bench = benchmark_script("learnability")
+def test_the_study_table_reads_times_from_the_store(importer, tmp_path):
     name = "learner_efficiency/w128_b256_r13.json"
     record = json.loads((LEGACY / name).read_text())
-    lines = bench.study_table(bench.read([_import(importer, tmp_path, name)])).splitlines()
+    lines = view.study_table(view.read([_import(importer, tmp_path, name)])).splitlines()
     success = np.asarray(record["success"])
     section = lines[lines.index(next(x for x in lines
                                      if x == "### legacy-w128_b256_r13")):]
@@ -89,16 +89,15 @@ def test_the_study_table_reads_times_from_the_store(importer, benchmark_script, 
     assert f"/ {t90.steps[0] / 1000:.0f}k /" in summary.split(" | ")[5]
 
 
-def test_the_epoch_table_says_how_far_a_short_group_got(importer, benchmark_script, tmp_path):
-    bench = benchmark_script("learnability")
+def test_the_epoch_table_says_how_far_a_short_group_got(importer, tmp_path):
     record = json.loads((LEGACY / "learnability_pickplace0.json").read_text())
-    groups = bench.read([_import(importer, tmp_path, "learnability_pickplace0.json",
+    groups = view.read([_import(importer, tmp_path, "learnability_pickplace0.json",
                                  "learnability_push0.json")])
-    lines = bench.epoch_table(groups, len(record["env_steps"]) + 2).splitlines()
+    lines = view.epoch_table(groups, len(record["env_steps"]) + 2).splitlines()
     assert f"(epoch {len(record['env_steps'])} of {len(record['env_steps']) + 2} so far)" in \
         lines[2]
     push = json.loads((LEGACY / "learnability_push0.json").read_text())["success"][5]
-    assert bench.epoch_table(groups, 6).splitlines()[3].endswith(
+    assert view.epoch_table(groups, 6).splitlines()[3].endswith(
         f"| {' / '.join(f'{x:.2f}' for x in push)} | {np.mean(push):.2f} | - |")
 
 
@@ -121,3 +120,20 @@ def test_learnability_protocols_train_one_module_to_their_stop_level():
             assert proto.resolved_config(cell)["train"]["stop_at"] == 0.9
     small = proto.get_protocol("learnability-small").cells()[0]
     assert small.agent.ddpg.hidden == (128, 128, 128) and small.train.batch_size == 256
+
+
+def test_the_cli_writes_the_table_and_refuses_what_it_cannot_read(importer, tmp_path, capsys):
+    store = _import(importer, tmp_path, "learnability_push0.json")
+    out = tmp_path / "page" / "README.md"
+    assert cli.main(["learnability", "--store", str(store), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert text.startswith("# Learnability") and "legacy-learnability_push0<br>" in text
+    assert f"`curious-bench learnability --store {store} --out {out}`" in text
+    assert cli.main(["learnability", "--store", str(store), "--at-epoch", "6"]) == 0
+    assert "| legacy-learnability_push0 | ModularFetch-Push0-v2 | 2 | 570000 |" in \
+        capsys.readouterr().out
+    assert cli.main(["learnability", "--store", str(tmp_path / "none.sqlite")]) == 2
+    assert cli.main(["learnability", "--store", str(store), "--protocol-prefix", "x"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"curious-bench: error: no results store at {tmp_path / 'none.sqlite'}",
+                   f"curious-bench: error: no finished trials in {store} of protocols x*"]

@@ -1,6 +1,6 @@
 """Re-derive the legacy learnability records (JSON files written by the old training driver of
-`benchmarks/learnability.py`) into a results store, so that `curious-bench leaderboard` and the
-learnability report read them like any run's.
+`benchmarks/learnability.py`, since removed) into a results store, so that `curious-bench
+leaderboard` and `curious-bench learnability` read them like any run's.
 
     python tools/import_legacy_records.py --out leaderboard/legacy/learnability/records.sqlite \
         leaderboard/legacy/learnability/*.json \

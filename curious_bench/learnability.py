@@ -1,31 +1,11 @@
-"""Learnability of one module alone: the learner-efficiency and fidelity-ablation tables, read
-from results stores.
+"""The learnability view of a store: one module alone, per learner.
 
-The runs are protocols like any other, run by the runner into a store (one seed derivation,
-one record format, resumable from checkpoints):
-
-    curious-bench run --protocol learnability-small --store leaderboard/learnability/results.sqlite
-    curious-bench run --protocol learnability --store leaderboard/learnability/results.sqlite
-
-(`learnability-small`: Push(cube 0) alone with the `small` learner preset, 3 seeds;
-`learnability`: Push(cube 0) and Pick&Place(cube 0) with half of its goals on the table, the
-original learner at batch 4 864, 2 seeds; both end a seed at 0.9 held two epochs, the budget's
-`stop_at`). The records of the old training driver are in
-`leaderboard/legacy/learnability/records.sqlite` (`tools/import_legacy_records.py`).
-
-    python benchmarks/learnability.py study --out leaderboard/learnability/README.md \
-        leaderboard/legacy/learnability/records.sqlite [STORE ...]
-
-writes the study's table: per (protocol, task, agent) group and seed, the sample-updates, env
-steps and wall time until the eval success first reaches 0.5 and 0.9 (`>N`: not within the N of
-the run), with the FLOPs of one sample-update and the machine's fp32 matmul rate to read the
-wall times by.
-
-    python benchmarks/learnability.py table --epoch 6 --protocol-prefix legacy-learnability_push0 \
-        leaderboard/legacy/learnability/records.sqlite
-
-prints each group's success at one epoch (the fidelity ablation's fixed budget) as a markdown
-table, with the lift probe's success on goals in the air where the record has one.
+Training runs are protocols (`learnability`, `learnability-small`, or any run of a
+single-module task); this reads their stores and writes the table `curious-bench learnability`
+prints: per (protocol, task, agent) group as the leaderboard groups trials, a summary row from
+the seeds' mean curve, then each seed's sample-updates, env steps and wall time until its eval
+success first reached 0.5 and 0.9 (`>N`: not within the run's N), with XLA's FLOP count of one
+sample-update; or, at one epoch, each group's success per seed (the fidelity ablation's table).
 """
 
 from __future__ import annotations
@@ -33,23 +13,16 @@ from __future__ import annotations
 import dataclasses
 import json
 import pathlib
-import sys
-from typing import Annotated, Union
 
 import numpy as np
-import tyro
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from learner_peak import update_cost  # noqa: E402  (XLA's FLOP count of one update)
-
-from curious_bench import cli, leaderboard, stats, tasks  # noqa: E402
-from curious_bench.baselines import agents  # noqa: E402
-from curious_bench.core.errors import UserError  # noqa: E402
-from curious_bench.store import Store, Trial  # noqa: E402
+from curious_bench import leaderboard, stats, tasks
+from curious_bench.baselines import agents, ddpg
+from curious_bench.store import Store, Trial
 
 THRESHOLDS = stats.COMPETENCE_THRESHOLDS  # the study table's success levels
-PEAK_RECORD = (pathlib.Path(__file__).resolve().parents[1] / "leaderboard" / "benchmarks"
-               / "learner_peak.json")
+# The fp32 matmul rate `benchmarks/learner_peak.py` measured, beside the wall times.
+PEAK_RECORD = pathlib.Path("leaderboard") / "benchmarks" / "learner_peak.json"
 
 
 def read(paths: list[pathlib.Path], prefix: str = "") -> dict[leaderboard.Key, list[Trial]]:
@@ -101,7 +74,7 @@ def flops(t: Trial) -> float:
     hidden = c["agent"].get("hidden") or c["agent"]["ddpg"]["hidden"]
     hp = dataclasses.replace(agents.DDPGConfig(), hidden=tuple(hidden))
     env = tasks.make(t.meta["task"].split("+")[0])
-    return update_cost(env, hp, c["train"]["batch_size"])
+    return ddpg.flops_per_sample_update(env, hp, c["train"]["batch_size"])
 
 
 def _when(curve, x, threshold: float, fmt) -> str:
@@ -213,61 +186,3 @@ def epoch_table(groups: dict[leaderboard.Key, list[Trial]], epoch: int) -> str:
                     f"{' / '.join(f'{x:.2f}' for x in success)} | {np.mean(success):.2f} | "
                     f"{lifted_text} |")
     return "\n".join(rows)
-
-
-@dataclasses.dataclass(frozen=True)
-class Study:
-    """The learnability table: per group a summary row, then each seed's times."""
-
-    stores: tyro.conf.Positional[tuple[pathlib.Path, ...]]
-    """results stores to read"""
-    out: pathlib.Path | None = None
-    """the markdown file to write"""
-    protocol_prefix: str = ""
-    """only protocols whose name starts with this"""
-
-
-@dataclasses.dataclass(frozen=True)
-class Table:
-    """Each group's success at one epoch (the fidelity ablation's table)."""
-
-    stores: tyro.conf.Positional[tuple[pathlib.Path, ...]]
-    """results stores to read"""
-    epoch: int
-    """the epoch to read"""
-    protocol_prefix: str = ""
-    """only protocols whose name starts with this"""
-
-    def check(self) -> None:
-        cli.check_at_least(1, epoch=self.epoch)
-
-
-Command = Union[Annotated[Study, tyro.conf.subcommand("study")],
-                Annotated[Table, tyro.conf.subcommand("table")]]
-
-
-def run(args: Study | Table, command: str = "") -> None:
-    groups = read(list(args.stores), args.protocol_prefix)
-    if not groups:
-        raise UserError(f"no finished trials in {', '.join(map(str, args.stores))}"
-                        + (f" of protocols {args.protocol_prefix}*" if args.protocol_prefix
-                           else ""))
-    if isinstance(args, Table):
-        print(epoch_table(groups, args.epoch))
-        return
-    text = study_table(groups, command=command)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
-    print(text)
-
-
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    command = "python benchmarks/learnability.py " + " ".join(argv)
-    return cli.script_main(Command, lambda args: run(args, command), argv,
-                           prog="benchmarks/learnability.py", description=__doc__)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
