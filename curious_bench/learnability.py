@@ -54,11 +54,15 @@ def wall(t: Trial) -> np.ndarray:
     return t.epochs["wall_time"] - (t.meta["compile_time"] or 0.0)
 
 
+def _hidden(c: dict) -> list[int]:
+    """A stored config's hidden widths: a legacy record's own key, else the agent's DDPG."""
+    return c["agent"].get("hidden") or c["agent"]["ddpg"]["hidden"]
+
+
 def label(t: Trial) -> str:
     """'3 x 128, batch 256, 12.8 su/step': the learner and its sample-updates per env step."""
     c = config(t)
-    hidden = c["agent"].get("hidden") or c["agent"]["ddpg"]["hidden"]
-    train = c["train"]
+    hidden, train = _hidden(c), c["train"]
     ratio = train["n_updates"] * train["batch_size"] / (train["n_envs"] * 50)
     return (f"{len(hidden)} x {'/'.join(map(str, sorted(set(hidden))))}, "
             f"batch {train['batch_size']}, {ratio:g} su/step")
@@ -71,8 +75,7 @@ def flops(t: Trial) -> float:
     c = config(t)
     if c.get("legacy", {}).get("flops_per_sample_update") is not None:
         return c["legacy"]["flops_per_sample_update"]
-    hidden = c["agent"].get("hidden") or c["agent"]["ddpg"]["hidden"]
-    hp = dataclasses.replace(agents.DDPGConfig(), hidden=tuple(hidden))
+    hp = dataclasses.replace(agents.DDPGConfig(), hidden=tuple(_hidden(c)))
     env = tasks.make(t.meta["task"].split("+")[0])
     return ddpg.flops_per_sample_update(env, hp, c["train"]["batch_size"])
 
