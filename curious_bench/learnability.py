@@ -98,12 +98,25 @@ def _matmul_rate(path: pathlib.Path = PEAK_RECORD) -> str:
             f"({r['date'][:10]}, `{r['command']}`).")
 
 
-def _mean_curve(trials: list[Trial]) -> np.ndarray | None:
-    """The seeds' mean success per epoch, where their epochs match (None where they do not:
-    seeds stopped at different epochs)."""
-    if len({len(t.epochs["epoch"]) for t in trials}) != 1:
-        return None
-    return np.mean([t.epochs["eval_success_mean"] for t in trials], axis=0)
+def _stopped(t: Trial) -> bool:
+    """The trial ended at its budget's `stop_at`: its last two epochs held the level."""
+    stop_at = config(t)["train"].get("stop_at")
+    curve = t.epochs["eval_success_mean"]
+    return stop_at is not None and len(curve) >= 2 and bool(np.all(curve[-2:] >= stop_at))
+
+
+def _mean_curve(trials: list[Trial]) -> tuple[np.ndarray, Trial] | tuple[None, None]:
+    """The seeds' mean success per epoch, and the trial whose epochs it runs over. Where seeds
+    ended at different epochs because each stopped at its budget's `stop_at` (it held the level
+    for two epochs), a stopped seed's last success is carried on to the longest seed's end;
+    (None, None) where the epochs differ for any other reason."""
+    longest = max(trials, key=lambda t: len(t.epochs["epoch"]))
+    n = len(longest.epochs["epoch"])
+    if any(len(t.epochs["epoch"]) != n and not _stopped(t) for t in trials):
+        return None, None
+    curves = [np.pad(c, (0, n - len(c)), mode="edge")
+              for c in (t.epochs["eval_success_mean"] for t in trials)]
+    return np.mean(curves, axis=0), longest
 
 
 _SCI = lambda v: f"{v:.3g}"  # noqa: E731
@@ -135,12 +148,12 @@ def study_table(groups: dict[leaderboard.Key, list[Trial]], command: str = "") -
     for key, trials in sorted(groups.items()):
         first = trials[0]
         devices.update(t.meta["device"] for t in trials)
-        mean, cost = _mean_curve(trials), flops(first)
+        (mean, axis), cost = _mean_curve(trials), flops(first)
         summary.append(
             f"| {key.protocol}<br>{key.task} | {label(first)} | {cost / 1e6:.2f} | "
             f"{len(trials)} | " + " | ".join(
-                "" if mean is None else _times(mean, first, h) for h in THRESHOLDS)
-            + f" | {'' if mean is None else _run(mean, first)} |")
+                "" if mean is None else _times(mean, axis, h) for h in THRESHOLDS)
+            + f" | {'' if mean is None else _run(mean, axis)} |")
         details += [f"### {key.protocol}", "",
                     f"{key.task}, {label(first)}, {cost / 1e6:.2f} MFLOP per sample-update.", "",
                     "| seed | " + " | ".join(times)
@@ -157,8 +170,11 @@ def study_table(groups: dict[leaderboard.Key, list[Trial]], command: str = "") -
             "Eval success against the sample-updates (updates x batch), env steps and wall "
             "time (compile excluded; the seeds of a cell vmapped in one program) of each run: "
             "the first time it reached 0.5 and 0.9, `>N` where it never did within the run's "
-            "N. The summary reads the seeds' mean curve (blank where the seeds ran different "
-            "numbers of epochs); the sections below give each seed. su/step: sample-updates per "
+            "N. The summary reads the seeds' mean curve; where a budget's stop level ended "
+            "seeds at different epochs (each after holding the level for two epochs), a "
+            "stopped seed's last success is carried on to the last seed's end, and the cell's "
+            "clock is the last seed's (blank where seeds ran different numbers of epochs for "
+            "any other reason); the sections below give each seed. su/step: sample-updates per "
             "env step. Protocols `legacy-*` are the records of the old learnability driver (its "
             "seeds are `jax.random.split(key(0), n)`, not the runner's), re-derived by "
             "`tools/import_legacy_records.py`.", "",

@@ -1,6 +1,7 @@
 """Learnability runs through one pipeline: the legacy records re-derived into a store, the
 learnability protocols' single-module tasks, and the study tables read from stores."""
 
+import dataclasses
 import json
 import pathlib
 
@@ -137,3 +138,27 @@ def test_the_cli_writes_the_table_and_refuses_what_it_cannot_read(importer, tmp_
     err = capsys.readouterr().err.splitlines()
     assert err == [f"curious-bench: error: no results store at {tmp_path / 'none.sqlite'}",
                    f"curious-bench: error: no finished trials in {store} of protocols x*"]
+
+
+def test_the_summary_carries_a_stopped_seed_on_to_the_last_seeds_end():
+    """learnability-small's seeds each stopped at 0.9 at their own epoch: the summary's mean
+    curve holds each stopped seed at its last success, over the longest seed's epochs."""
+    groups = view.read([pathlib.Path(__file__).parents[1] / "leaderboard" / "learnability"
+                        / "results.sqlite"], prefix="learnability-small")
+    (trials,) = groups.values()
+    lengths = [len(t.epochs["epoch"]) for t in trials]
+    assert len(set(lengths)) > 1, "the committed seeds no longer stop at different epochs"
+    longest = trials[int(np.argmax(lengths))]
+    mean = np.mean([np.pad(t.epochs["eval_success_mean"], (0, max(lengths) - n), mode="edge")
+                    for t, n in zip(trials, lengths)], axis=0)
+    t90 = stats.time_to_competence(mean[:, None], longest.epochs["env_steps"], 0.9)
+    (summary,) = [x for x in view.study_table(groups).splitlines()
+                  if x.startswith("| learnability-small<br>")]
+    cells = summary.split(" | ")
+    assert f"/ {t90.steps[0] / 1000:.0f}k /" in cells[5] and not cells[5].startswith(">")
+    assert cells[6].endswith(f", {mean[-1]:.2f} |")
+    # A group whose seeds ran different numbers of epochs for another reason stays blank.
+    cut = dataclasses.replace(trials[0], epochs={k: v[:3] for k, v in trials[0].epochs.items()})
+    (row,) = [x for x in view.study_table({next(iter(groups)): [cut, *trials[1:]]}).splitlines()
+              if x.startswith("| learnability-small<br>")]
+    assert row.endswith("|  |  |  |")
