@@ -149,7 +149,7 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
     return base.cells(tasks, agents, seeds, **budget)  # TrainConfig validates the budget
 
 
-def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
+def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
         agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
         n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
         chunk_epochs: int | None = None, host_devices: int = 1,
@@ -160,10 +160,11 @@ def run(protocol: str = "quick", task: tuple[str, ...] | None = None,
     checkpoint under WORK_DIR/checkpoints/.
 
     Args:
-        protocol: quick (the default benchmark: about an hour of a 2-core CPU), allocation
-            (module selection on Reach among 15 distractors, 10 seeds: about 22 minutes per
-            agent), develop (Reach, Push of 2 cubes and 4 distractors, 10 seeds: about 2 hours
-            per agent), smoke (CI, a minute), paper (SPEC budget) or a scaling-* study.
+        protocol: allocation (the default benchmark: module selection on Reach among 15
+            distractors, 10 seeds, about 22 minutes per agent on a 2-core CPU), quick (every
+            reference agent on two tasks, 5 seeds: about 50 minutes), develop (Reach, Push of
+            2 cubes and 4 distractors, 10 seeds: about 2 hours per agent), smoke (CI, a
+            minute), paper (SPEC budget) or a scaling-* study.
         task: only these task ids (default: the protocol's).
         agent: only these agents, registered ones of any kind (default: the protocol's: every
             registered agent, or the reference agents and plug-ins for quick (four), allocation

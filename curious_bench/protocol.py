@@ -192,8 +192,16 @@ class Protocol:
     # the budget's.
     learner: str = agent_registry.ORIGINAL_LEARNER.name
     primary: PrimaryMeasure | None = None  # the pre-registered comparison, if it has one
+    # How the seeds are vmapped: one cell per group (default: all seeds in one cell). XLA's
+    # floats depend on the vmapped width, so a protocol whose records were made in groups
+    # declares them, and rerunning it gives the same bits on the same CPU kind. In no trial id.
+    seed_groups: tuple[tuple[int, ...], ...] = ()
 
     def __post_init__(self):
+        grouped = [s for g in self.seed_groups for s in g]
+        if self.seed_groups and sorted(grouped) != sorted(self.seeds):
+            raise UserError(f"protocol {self.name!r}: its seed groups {self.seed_groups} do not "
+                             f"split its seeds {self.seeds} (each seed in exactly one group)")
         if self.points:  # a study's tasks are its points' (a task in both series runs once)
             object.__setattr__(self, "tasks", tuple(dict.fromkeys(p.task_id for p in self.points)))
         check_learner_budget(agent_registry.learner_preset(self.learner), self.train, self.name)
@@ -211,16 +219,23 @@ class Protocol:
 
     def cells(self, tasks: tuple[str, ...] | None = None, agents: tuple[str, ...] | None = None,
               seeds: tuple[int, ...] | None = None, **budget) -> list["CellSpec"]:
-        """One cell per (task, agent), narrowed to `tasks`/`agents`/`seeds` when given; the
-        cell's seeds run vmapped in one program. Budget fields given in `budget` override the
-        protocol's: such a run is not the protocol any more and is named
-        `<protocol>-custom-<budget hash>`, so it never shares a leaderboard row (a bad
-        override raises TrainConfig's ValueError)."""
+        """One cell per (task, agent, seed group), narrowed to `tasks`/`agents`/`seeds` when
+        given; a cell's seeds run vmapped in one program. Given seeds are split by the
+        protocol's `seed_groups` (a seed in none forms one more cell with the other such seeds).
+        Budget fields given in `budget` override the protocol's: such a run is not the protocol
+        any more and is named `<protocol>-custom-<budget hash>`, so it never shares a
+        leaderboard row (a bad override raises TrainConfig's ValueError)."""
         train = dataclasses.replace(self.train, **budget) if budget else self.train
         name = custom_name(self, train) if budget else self.name
-        seeds = self.seeds if seeds is None else tuple(seeds)
-        return [CellSpec(t, a, seeds, train, name, self.version, self.perturbation, self.learner)
-                for t in (tasks or self.tasks) for a in (agents or self.agents)]
+        return [CellSpec(t, a, group, train, name, self.version, self.perturbation, self.learner)
+                for t in (tasks or self.tasks) for a in (agents or self.agents)
+                for group in self.vmapped(self.seeds if seeds is None else tuple(seeds))]
+
+    def vmapped(self, seeds: tuple[int, ...]) -> list[tuple[int, ...]]:
+        """`seeds` as the cells that vmap them: split by `seed_groups`, in the given order."""
+        groups = [tuple(s for s in seeds if s in g) for g in self.seed_groups]
+        rest = tuple(s for s in seeds if not any(s in g for g in self.seed_groups))
+        return [g for g in (*groups, rest) if g] or [()]  # no seeds: CellSpec says so
 
 
 def check_learner_budget(preset, train: TrainConfig, protocol: str) -> None:
@@ -316,8 +331,8 @@ def _protocols() -> dict[str, Protocol]:
     return {
         "smoke": Protocol("smoke", 1, "CI, about a minute: stand-in task, every agent, tiny budget",
                           (STANDIN_TASK,), every_agent, (0, 1), BUDGETS["smoke"]),
-        # The four reference agents and every user agent (plug-ins), so the default benchmark
-        # keeps its measured hour; other shipped agents (curious-td3) join with `--agent NAME`.
+        # The four reference agents and every user agent (plug-ins), so that the tier keeps its
+        # measured 50 minutes; other shipped agents (curious-td3) join with `--agent NAME`.
         "quick": Protocol("quick", 3, "a CPU user's hour: the 4-module task, and Reach among "
                           "15 distractors (16 modules), 5 seeds",
                           (tasks.fetch_id("1A15D"), tasks.fetch_id("4M")), quick_agents,
@@ -327,18 +342,21 @@ def _protocols() -> dict[str, Protocol]:
         # selection has learned Reach (finding 2). Flat HER selects nothing: quick has it.
         # Seeds: v1 first ran seeds 0-4 (curious's AUC above muvfa-random's in each, p = 0.028,
         # not significant); seeds 5-9 were added after that look (a trial's id does not depend
-        # on the other seeds), so its 10-seed test is a second look (docs/results.md).
+        # on the other seeds), so its 10-seed test is a second look (docs/results.md). Its
+        # records were made as two 5-seed cells, which its seed groups declare.
         "allocation": Protocol("allocation", 1, "module selection on a CPU: Reach among 15 "
                                "distractors, quick's updates with 8x its rollouts (8 "
                                "self-evaluations per module and epoch), 10 seeds",
                                (tasks.fetch_id("1A15D"),), allocation_agents, tuple(range(10)),
-                               BUDGETS["allocation"]),
+                               BUDGETS["allocation"], seed_groups=(tuple(range(5)),
+                                                                   tuple(range(5, 10)))),
         # Cube modules on a CPU (issue 25): Reach, Push of 2 cubes and 4 distractor modules with
         # the small learner preset. Pre-registered before its first cell ran
         # (notes/2026-12-18-develop.md): primary measure the env steps until the mean eval
         # success of push0 and push1 first reaches 0.5, per seed, censored at the budget;
         # curious earlier than muvfa-random by the one-tailed exact Mann-Whitney U test at
-        # alpha 0.01; one look, once all 10 seeds of both agents have finished.
+        # alpha 0.01; one look, once all 10 seeds of both agents have finished. Seeds vmapped
+        # 4, 4 and 2, as its records were made (each cell fits a working session).
         "develop": Protocol("develop", 1, "cube modules on a CPU: Reach, Push of 2 cubes and 4 "
                             "distractors with the small learner, 10 seeds, about 2 hours of a "
                             "2-core CPU per agent",
@@ -346,7 +364,8 @@ def _protocols() -> dict[str, Protocol]:
                             tuple(range(10)), BUDGETS["develop"], chunk_epochs=2,
                             learner=agent_registry.SMALL_LEARNER.name,
                             primary=PrimaryMeasure(("push0", "push1"), 0.5, "curious",
-                                                   "muvfa-random", alpha=0.01)),
+                                                   "muvfa-random", alpha=0.01),
+                            seed_groups=((0, 1, 2, 3), (4, 5, 6, 7), (8, 9))),
         # One module alone (issue 28: learnability runs through the runner into a store): is
         # it learnable at this budget, and at what cost (`curious-bench learnability`)?
         "learnability": Protocol("learnability", 1, "one cube module alone at the original's "

@@ -33,7 +33,7 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
         expected = ({*reference[name], *users} if name in reference
                     else set(agents.list_agents()))
         assert set(p.agents) == expected
-        assert len(p.cells()) == len(p.tasks) * len(p.agents)
+        assert len(p.cells()) == len(p.tasks) * len(p.agents) * max(1, len(p.seed_groups))
         assert {c.agent_name for c in p.cells()} == set(p.agents)
 
 
@@ -259,3 +259,34 @@ def test_a_primary_measure_must_name_modules_of_the_protocols_tasks():
     with pytest.raises(UserError, match=r"\['push7'\]"):
         proto.Protocol("p", 1, "", (proto.STANDIN_TASK,), ("curious",), (0,),
                        proto.BUDGETS["smoke"], primary=measure)
+
+
+def test_a_protocols_seed_groups_are_the_cells_its_committed_records_were_made_in():
+    """Rerunning allocation or develop vmaps the seeds as their stores' cells did (so on the
+    same CPU kind the floats are the same): the registered cells' ids are the stored ones."""
+    import pathlib
+    import sqlite3
+
+    root = pathlib.Path(__file__).parents[1] / "leaderboard"
+    for name, store in (("allocation", "allocation"), ("develop", "develop")):
+        p = proto.get_protocol(name)
+        with sqlite3.connect(f"file:{root / store / 'results.sqlite'}?mode=ro", uri=True) as con:
+            stored = {row for row in con.execute("SELECT DISTINCT cell_id, agent FROM trials")}
+        mine = {(proto.cell_id(c), c.agent_name) for c in p.cells()}
+        assert stored and stored <= mine, f"{name}: {sorted(stored - mine)} are not its cells"
+    allocation = proto.get_protocol("allocation")
+    assert [c.seeds for c in allocation.cells(agents=("curious",))] == [(0, 1, 2, 3, 4),
+                                                                         (5, 6, 7, 8, 9)]
+    # Given seeds are split by the groups, in the given order; ungrouped ones form one cell.
+    assert [c.seeds for c in allocation.cells(agents=("curious",), seeds=(7, 1, 12, 0, 11))] == \
+        [(1, 0), (7,), (12, 11)]
+    with pytest.raises(UserError, match="at least one seed"):
+        allocation.cells(seeds=())
+
+
+def test_seed_groups_must_split_the_protocols_seeds():
+    smoke = proto.BUDGETS["smoke"]
+    for groups in (((0,), (1,)), ((0, 1), (1, 2)), ((0, 1),)):
+        with pytest.raises(UserError, match="do not split its seeds"):
+            proto.Protocol("p", 1, "", (proto.STANDIN_TASK,), ("curious",), (0, 1, 2), smoke,
+                           seed_groups=groups)
