@@ -17,6 +17,7 @@ nav:
       - Reading the results: results.md
       - "quick leaderboard": leaderboard/quick/leaderboard.md
       - "allocation leaderboard": leaderboard/allocation/leaderboard.md
+      - "develop leaderboard": leaderboard/develop/leaderboard.md
       - "Scaling study (reduced): results": leaderboard/scaling/reduced/results.md
       - "Scaling study (reduced): cost": leaderboard/scaling/reduced/cost.md
       - "Learnability (one module alone)": leaderboard/learnability/README.md
