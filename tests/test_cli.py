@@ -174,10 +174,13 @@ def test_bad_run_inputs(capsys, tmp_path):
     _one_line_error(capsys, ["run", "--task", "Nope-v1", *store], "unknown task 'Nope-v1'")
     _one_line_error(capsys, ["run", "--agent", "nope", *store], "unknown agent 'nope'")
     _one_line_error(capsys, ["run", "--n-seeds", "0", *store], "zero seeds")
-    _one_line_error(capsys, ["run", "--batch-size", "2001", "--buffer-episodes", "40", *store],
+    quick = ["run", "--protocol", "quick"]  # 32 episodes of 50 steps per cycle
+    _one_line_error(capsys, [*quick, "--batch-size", "2001", "--buffer-episodes", "40", *store],
                     "batch_size (2001) is larger than the replay buffer")
-    _one_line_error(capsys, ["run", "--buffer-episodes", "4", *store],  # quick: 32 per cycle
+    _one_line_error(capsys, [*quick, "--buffer-episodes", "4", *store],
                     "buffer_episodes (4) must hold at least one cycle's n_envs (32)")
+    _one_line_error(capsys, ["run", "--buffer-episodes", "40", *store],  # the default: 256
+                    "buffer_episodes (40) must hold at least one cycle's n_envs (256)")
     assert not (tmp_path / "r.sqlite").exists()  # nothing was created for bad inputs
 
 
