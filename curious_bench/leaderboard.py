@@ -67,7 +67,7 @@ class Row:
     auc_ci: float
     modules: dict[str, float]  # final success per achievable module, mean over seeds
     env_steps: int
-    wall_time: float  # the cell's wall time (all its seeds, compile included), mean over cells
+    wall_time: float  # the row's cells' wall times summed (each cell: all its seeds, compile)
     device: str
     # Time to competence per (module, threshold): (median env steps over seeds, censored, mark),
     # and the interquartile range over seeds (a censored seed counted at its budget, so a
@@ -156,8 +156,7 @@ def summarize(key: Key, trials: list[Trial]) -> Row:
                final_iqm_ci=stats.iqm_ci(finals), auc=float(np.mean(aucs)),
                auc_ci=float(stats.seed_ci(aucs)[1]), modules=modules,
                env_steps=int(first.meta["env_steps"] or 0),
-               wall_time=float(np.mean([t.meta["wall_time"] or 0.0 for t in trials])),
-               device=first.meta["device"] or "")
+               wall_time=cells_wall_time(trials), device=first.meta["device"] or "")
 
 
 def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str) -> None:
@@ -239,12 +238,19 @@ def _pvalues(mine: list[float], base: list[float]) -> tuple[float, float]:
     return stats.pvalues(mine, base)
 
 
+def cells_wall_time(trials: list[Trial]) -> float:
+    """What the trials cost: the wall time of each cell they ran in, once per cell, summed
+    (a cell's trials each store the cell's wall time)."""
+    per_cell = {t.meta["cell_id"]: t.meta["wall_time"] or 0.0 for t in trials}
+    return float(sum(per_cell.values()))
+
+
 def failed_row(key: Key, failed: list[Trial]) -> Row:
     """A group in which every seed diverged: no statistics, only that it failed."""
     nan = float("nan")
     return Row(*key, seeds=0, final=nan, final_ci=nan, final_iqm=nan, final_iqm_ci=(nan, nan),
                auc=nan, auc_ci=nan, modules={}, env_steps=0,
-               wall_time=float(np.mean([t.meta["wall_time"] or 0.0 for t in failed])),
+               wall_time=cells_wall_time(failed),
                device=failed[0].meta["device"] or "", final_mark=FAILED, auc_mark=FAILED)
 
 
@@ -278,7 +284,7 @@ def _seeds(row: Row) -> str:
 COLUMNS = ("protocol", "budget", "task", "agent", "seeds", "final success",
            "final IQM [95% CI]", "AUC success", "per-module final success",
            "time to 0.5 / 0.9 success per module (median env steps)", "env steps/seed",
-           "cell wall time (s, all seeds, incl. compile)", "device")
+           "wall time (s, the row's cells summed, incl. compile)", "device")
 
 
 READING = "How to read these tables"  # the notes' heading (and its anchor)
@@ -305,8 +311,8 @@ def notes(baseline: str) -> list[str]:
         "directions (`final_p_better`, `final_p_worse`, `auc_p_better`, `auc_p_worse`, and per "
         "module and threshold `t50_<module>_p_earlier`, `..._p_later`).",
         "- **Budget**: a hash of the training budget; rows with different hashes are different "
-        "runs. **Wall time** is the whole cell's (its seeds run vmapped in one program), "
-        "compilation included."]
+        "runs. **Wall time**: what the row cost, the wall times of the cells its trials ran in "
+        "summed (a cell's seeds run vmapped in one program), compilation included."]
 
 
 def _with_mark(text: str, mark: str) -> str:
@@ -449,7 +455,7 @@ def to_csv(rows: list[Row]) -> str:
                      *[f"t{round(100 * h)}_{m}{part}" for m in modules
                        for h in stats.COMPETENCE_THRESHOLDS
                        for part in ("", "_censored", "_mark", "_p_earlier", "_p_later")],
-                     "env_steps", "cell_wall_time_s", "device", "failed_seeds",
+                     "env_steps", "cells_wall_time_s", "device", "failed_seeds",
                      "failed_epochs", "primary_measure", "primary_median",
                      "primary_censored", "primary_p_earlier", "primary_p_later"])
 

@@ -19,18 +19,18 @@ OTHER_BUDGET = dataclasses.replace(BUDGET, n_epochs=3)
 
 
 def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUDGET,
-           modules=(0.5, 0.5), tag="", curve=None):
+           modules=(0.5, 0.5), tag="", curve=None, cell="c", wall=10.0):
     """One finished trial whose last epoch has achievable success `final`; `curve`: optional
     per-epoch (reach, push0) success, one pair per epoch (default: `modules` every epoch)."""
     tid = f"{protocol}-{version}-{proto.budget_digest(budget)}-{agent}-{seed}{tag}"
     config = {"train": proto.jsonable(budget), "seed": seed, "tag": tag}
     curve = [modules, modules] if curve is None else curve
     n = len(curve)
-    trial = dict(trial_id=tid, cell_id="c", protocol=protocol, protocol_version=version,
+    trial = dict(trial_id=tid, cell_id=cell, protocol=protocol, protocol_version=version,
                  task="PointPush-Standin-v1", agent=agent, seed=seed,
                  config_json=json.dumps(config), n_epochs=n,
                  module_names_json='["reach", "push0", "distract0"]',
-                 achievable_json="[true, true, false]", env_steps=100 * n, wall_time=10.0)
+                 achievable_json="[true, true, false]", env_steps=100 * n, wall_time=wall)
     epochs = [dict(trial_id=tid, epoch=e + 1, env_steps=100 * (e + 1), wall_time=5.0 * (e + 1),
                    eval_success_mean=final * (e + 1) / n,
                    eval_success_json=to_json([*curve[e], np.nan]), metrics_json="{}")
@@ -82,7 +82,18 @@ def test_marks_say_why_there_is_none(store):
     assert rows[("her-flat", proto.budget_digest(OTHER_BUDGET))].final_mark == lb.NO_BASELINE
     md = lb.to_markdown(list(rows.values()), lb.DEFAULT_BASELINE)
     assert "Student-t" in md and "too few seeds for alpha = 0.01" in md
-    assert "cell wall time (s, all seeds, incl. compile)" in md
+    assert "wall time (s, the row's cells summed, incl. compile)" in md
+
+
+def test_a_rows_wall_time_is_its_cells_summed_once_each(store):
+    """Seeds run in two cells (a protocol's seed groups): the row costs both cells' time."""
+    for seed in range(5):
+        _trial(store, "curious", seed, 0.5, cell="a" if seed < 3 else "b",
+               wall=100.0 if seed < 3 else 40.0)
+    (row,) = lb.build_rows(store.trials())
+    assert row.wall_time == 140.0
+    assert lb.to_csv([row]).splitlines()[1].split(",")[
+        lb.to_csv([row]).splitlines()[0].split(",").index("cells_wall_time_s")] == "140.0"
 
 
 def test_enough_seeds_get_a_mark(store):
