@@ -63,7 +63,7 @@ def label(t: Trial) -> str:
     """'3 x 128, batch 256, 12.8 su/step': the learner and its sample-updates per env step."""
     c = config(t)
     hidden, train = _hidden(c), c["train"]
-    ratio = train["n_updates"] * train["batch_size"] / (train["n_envs"] * 50)
+    ratio = sample_updates(t)[-1] / t.epochs["env_steps"][-1]  # whatever the episode length
     return (f"{len(hidden)} x {'/'.join(map(str, sorted(set(hidden))))}, "
             f"batch {train['batch_size']}, {ratio:g} su/step")
 
