@@ -112,7 +112,12 @@ def main(argv=None):
         print(f"[{i + 1}/{len(cells)}] {row}", flush=True)
         if args.records is not None:
             args.records.mkdir(parents=True, exist_ok=True)
-            np.savez(args.records / f"{cell.task_id}_{cell.agent_name}.npz", **result.records)
+            # A protocol with seed groups has several cells per (task, agent): name the seeds.
+            parts = sum((c.task_id, c.agent_name) == (cell.task_id, cell.agent_name)
+                        for c in cells)
+            seeds = "" if parts == 1 else "_seeds" + "-".join(map(str, cell.seeds))
+            np.savez(args.records / f"{cell.task_id}_{cell.agent_name}{seeds}.npz",
+                     **result.records)
 
     run = dict(label=args.label, code_commit=code_commit,
                protocol=args.protocol, protocol_version=proto.version, epochs=args.epochs,

@@ -163,7 +163,7 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
         protocol: allocation (the default benchmark: module selection on Reach among 15
             distractors, 10 seeds, about 22 minutes per agent on a 2-core CPU), quick (every
             reference agent on two tasks, 5 seeds: about 50 minutes), develop (Reach, Push of
-            2 cubes and 4 distractors, 10 seeds: about 2 hours per agent), smoke (CI, a
+            2 cubes and 4 distractors, 10 seeds: about 2.4 hours per agent), smoke (CI, a
             minute), paper (SPEC budget) or a scaling-* study.
         task: only these task ids (default: the protocol's).
         agent: only these agents, registered ones of any kind (default: the protocol's: every

@@ -152,11 +152,13 @@ def compare_cell(pairs: list[tuple[Trial, Trial]]) -> CellComparison:
 
 
 def compare(path_a: str, path_b: str, protocol: str | None = None) -> list[CellComparison]:
-    """Per cell that the stores share (trials with the same id in both), its comparison."""
+    """Per (protocol, version, task, agent) that the stores share trials of (the same id in
+    both), its comparison over all those seeds, whichever cells (seed groups) ran them."""
     a, b = read(path_a, protocol), read(path_b, protocol)
     cells: dict[tuple, list[tuple[Trial, Trial]]] = defaultdict(list)
     for tid in sorted(a.keys() & b.keys()):
-        cells[a[tid].cell].append((a[tid], b[tid]))
+        protocol_, version, _, task, agent = a[tid].cell
+        cells[(protocol_, version, task, agent)].append((a[tid], b[tid]))
     return [compare_cell(sorted(pairs, key=lambda p: p[0].seed))
             for _, pairs in sorted(cells.items())]
 

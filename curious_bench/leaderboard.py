@@ -4,7 +4,7 @@ One row per (protocol, protocol version, budget, task, agent): trials are only c
 one protocol version and one budget (the budget's short hash tells apart runs with overridden
 budgets), and a group may hold each seed once. A row has final and area-under-curve achievable
 success (mean over seeds with a 95 % Student-t CI, and the IQM with a bootstrap CI), final
-success per achievable module, seeds, env steps per seed, the cell's wall time, device, and
+success per achievable module, seeds, env steps per seed, the wall time of its cells, device, and
 significance marks against a baseline agent (one-tailed Mann-Whitney U at alpha = 0.01 over
 seeds: ▲ better, ▼ worse, no mark: no significant difference, n/a: too few seeds to ever reach
 alpha, no baseline: the baseline has no trials in that group). Trials whose training diverged
@@ -268,6 +268,8 @@ def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE,
         key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
         row.failed_epochs = tuple(sorted(int(t.meta["failed_epoch"])
                                          for t in failed_groups.get(key, [])))
+        # What the row cost includes a cell whose every seed diverged.
+        row.wall_time = cells_wall_time([*groups.get(key, []), *failed_groups.get(key, [])])
     return rows
 
 

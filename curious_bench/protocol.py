@@ -232,7 +232,9 @@ class Protocol:
                 for group in self.vmapped(self.seeds if seeds is None else tuple(seeds))]
 
     def vmapped(self, seeds: tuple[int, ...]) -> list[tuple[int, ...]]:
-        """`seeds` as the cells that vmap them: split by `seed_groups`, in the given order."""
+        """`seeds` as the cells that vmap them: one per seed group that has any of them, in the
+        groups' order, each keeping the given order of its seeds (a cell's id hashes its seeds
+        in order, so a reordered group is another cell, with the same trials)."""
         groups = [tuple(s for s in seeds if s in g) for g in self.seed_groups]
         rest = tuple(s for s in seeds if not any(s in g for g in self.seed_groups))
         return [g for g in (*groups, rest) if g] or [()]  # no seeds: CellSpec says so
@@ -252,7 +254,7 @@ def check_learner_budget(preset, train: TrainConfig, protocol: str) -> None:
 
 @dataclasses.dataclass(frozen=True)
 class CellSpec:
-    """One (task, agent) cell whose seeds are vmapped into one program."""
+    """One (task, agent) cell and one seed group, its seeds vmapped into one program."""
 
     task_id: str
     agent_name: str
@@ -358,8 +360,8 @@ def _protocols() -> dict[str, Protocol]:
         # alpha 0.01; one look, once all 10 seeds of both agents have finished. Seeds vmapped
         # 4, 4 and 2, as its records were made (each cell fits a working session).
         "develop": Protocol("develop", 1, "cube modules on a CPU: Reach, Push of 2 cubes and 4 "
-                            "distractors with the small learner, 10 seeds, about 2 hours of a "
-                            "2-core CPU per agent",
+                            "distractors with the small learner, 10 seeds, about 2.4 hours of "
+                            "a 2-core CPU per agent",
                             (tasks.fetch_id("R2P4D"),), DEVELOP_AGENTS + users,
                             tuple(range(10)), BUDGETS["develop"], chunk_epochs=2,
                             learner=agent_registry.SMALL_LEARNER.name,
@@ -506,5 +508,10 @@ def cell_id(cell: CellSpec) -> str:
 
 def single_cell(task_id: str, agent_name: str, seeds: tuple[int, ...],
                 protocol: str = "smoke", **budget: int) -> CellSpec:
-    """A one-off cell on a protocol's budget, with fields of the budget overridden."""
-    return get_protocol(protocol).cells((task_id,), (agent_name,), tuple(seeds), **budget)[0]
+    """A one-off cell on a protocol's budget, with fields of the budget overridden (its seeds
+    must be one of the protocol's seed groups, or a part of one)."""
+    cells = get_protocol(protocol).cells((task_id,), (agent_name,), tuple(seeds), **budget)
+    if len(cells) != 1:
+        raise UserError(f"seeds {tuple(seeds)} span {len(cells)} of protocol {protocol!r}'s "
+                         f"seed groups: one cell vmaps one group")
+    return cells[0]

@@ -188,24 +188,31 @@ def steps_per_second(trials: list[Trial]) -> float:
 
 
 def cost_rows(study: Protocol, trials: list[Trial]) -> list[dict]:
-    """One row per (series point, agent): cost of the cell (its seeds share one program)."""
+    """One row per (series point, agent): what its trials cost, summed over the cells that ran
+    them (usually one: a cell's seeds share one program; more where they were run in parts)."""
     groups, rows = group_trials(study, trials), []
     sample_updates = tier_summary(study.train, 1)["sample_updates"]  # per seed, any task
     for p in study.points:
         for agent in study.agents:
-            cell = groups.get((p.task_id, agent))
-            if not cell:
+            point = groups.get((p.task_id, agent))
+            if not point:
                 continue
-            meta = cell[0].meta  # wall/compile time, steps and memory are the cell's
-            memory = meta["peak_memory"]
+            cells: dict[str, list[Trial]] = {}
+            for t in point:
+                cells.setdefault(t.meta["cell_id"], []).append(t)
+            # wall/compile time, steps and memory are each cell's, in its first trial's meta
+            metas = [c[0].meta for c in cells.values()]
+            steps = [int(m["env_steps"] or 0) * len(c) for m, c in zip(metas, cells.values())]
+            seconds = sum(s / steps_per_second(c) for s, c in zip(steps, cells.values()))
+            memory = [m["peak_memory"] for m in metas if m["peak_memory"] is not None]
             rows.append(dict(series=p.series, n_modules=p.n_modules, task=p.task_id, agent=agent,
-                             seeds=len(cell), env_steps=int(meta["env_steps"] or 0),
+                             seeds=len(point), env_steps=int(metas[0]["env_steps"] or 0),
                              sample_updates=sample_updates,
-                             env_steps_per_s=steps_per_second(cell),
-                             compile_s=float(meta["compile_time"]),
-                             wall_s=float(meta["wall_time"]),
-                             peak_memory_mib=float("nan") if memory is None else memory / 2**20,
-                             device=meta["device"]))
+                             env_steps_per_s=sum(steps) / seconds if seconds else float("nan"),
+                             compile_s=float(sum(m["compile_time"] for m in metas)),
+                             wall_s=float(sum(m["wall_time"] for m in metas)),
+                             peak_memory_mib=max(memory) / 2**20 if memory else float("nan"),
+                             device=metas[0]["device"]))
     return rows
 
 

@@ -76,3 +76,11 @@ def test_bad_inputs_are_one_line(tmp_path, capsys):
     assert "--margin must be in (0, 1)" in capsys.readouterr().err
     assert cli.main(["compare", str(QUICK), str(QUICK), "--protocol", "nope"]) == 2
     assert "share no finished trial of protocol 'nope'" in capsys.readouterr().err
+
+
+def test_a_protocols_seed_groups_are_compared_as_one_set_of_seeds():
+    """allocation's 10 seeds per agent ran as two 5-seed cells: one comparison of 10 seeds."""
+    store = str(QUICK.parents[1] / "allocation" / "results.sqlite")
+    cells = cmp.compare(store, store, "allocation")
+    assert sorted(c.agent for c in cells) == ["curious", "inverse-competence", "muvfa-random"]
+    assert all(c.seeds == 10 and c.bitwise for c in cells)

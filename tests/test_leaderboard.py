@@ -92,8 +92,14 @@ def test_a_rows_wall_time_is_its_cells_summed_once_each(store):
                wall=100.0 if seed < 3 else 40.0)
     (row,) = lb.build_rows(store.trials())
     assert row.wall_time == 140.0
-    assert lb.to_csv([row]).splitlines()[1].split(",")[
-        lb.to_csv([row]).splitlines()[0].split(",").index("cells_wall_time_s")] == "140.0"
+    (line,) = csv.DictReader(io.StringIO(lb.to_csv([row])))
+    assert float(line["cells_wall_time_s"]) == 140.0
+    # A third cell whose every seed diverged still cost its time.
+    first = store.trials()[0]
+    diverged = dataclasses.replace(first, meta={**first.meta, "cell_id": "d", "seed": 9,
+                                                "wall_time": 7.0, "failed_epoch": 2})
+    (row,) = lb.build_rows(store.trials(), failed=[diverged])
+    assert row.wall_time == 147.0 and row.failed_epochs == (2,)
 
 
 def test_enough_seeds_get_a_mark(store):

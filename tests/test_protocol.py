@@ -282,6 +282,8 @@ def test_a_protocols_seed_groups_are_the_cells_its_committed_records_were_made_i
         [(1, 0), (7,), (12, 11)]
     with pytest.raises(UserError, match="at least one seed"):
         allocation.cells(seeds=())
+    with pytest.raises(UserError, match="span 2 of protocol 'allocation'"):
+        proto.single_cell(allocation.tasks[0], "curious", (0, 5), protocol="allocation")
 
 
 def test_seed_groups_must_split_the_protocols_seeds():

@@ -39,7 +39,8 @@ def test_fetch_studies_reach_sixteen_and_ten_modules_and_full_goes_to_the_end():
 
 def fake_trial(study, task, agent, seed, curve, wall=10.0, compile_time=4.0, steps=1000):
     """A trial of one achievable module, `reach`, whose success curve is `curve`."""
-    meta = dict(trial_id=f"{task}-{agent}-{seed}", task=task, agent=agent, seed=seed,
+    meta = dict(trial_id=f"{task}-{agent}-{seed}", cell_id=f"{task}-{agent}", task=task,
+                agent=agent, seed=seed,
                 protocol=study.name,
                 protocol_version=study.version, wall_time=wall, compile_time=compile_time,
                 env_steps=steps, peak_memory=2**20 * 64, device="1 x cpu:cpu",
@@ -78,6 +79,13 @@ def test_tables_give_means_cis_marks_and_cost():
     # 3 epochs of 1000 steps per seed in (10 - 4) s after compiling: 2 epochs in 4 s, 6 seeds
     assert cost[0]["env_steps_per_s"] == pytest.approx(2 * 1000 * 6 / 4.0)
     assert cost[0]["peak_memory_mib"] == pytest.approx(64)
+    assert cost[0]["wall_s"] == 10.0 and cost[0]["compile_s"] == 4.0
+    # The same seeds run as two cells (3 + 3): the point costs both, at the same rate.
+    for t in trials[:3]:
+        t.meta["cell_id"] += "-first-half"
+    (split, *_) = scaling.cost_rows(study, trials)
+    assert split["wall_s"] == 20.0 and split["compile_s"] == 8.0 and split["seeds"] == 6
+    assert split["env_steps_per_s"] == pytest.approx(2 * 1000 * 3 / 4.0)
     md = scaling.results_markdown(study, rows)
     assert "▲" in md and point.task_id in md
     assert scaling.to_csv(rows, scaling.RESULT_COLUMNS).count("\n") == 1 + len(rows)
