@@ -237,10 +237,46 @@ class _Programs:
         return program(state)
 
 
-def _progress(console: Console | None) -> Progress:
+def _progress(console: Console):
+    """A live bar on a terminal; elsewhere (a log file, CI, nohup) one line per chunk, since a
+    live bar is drawn there only once, at the end."""
+    if not console.is_terminal:
+        return _LineProgress(console)
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("epochs  success {task.fields[success]}"), TimeElapsedColumn(),
                     TextColumn("ETA"), TimeRemainingColumn(), console=console)
+
+
+def _clock(seconds: float) -> str:
+    minutes, s = divmod(int(round(seconds)), 60)
+    return f"{minutes // 60}:{minutes % 60:02d}:{s:02d}"
+
+
+class _LineProgress:
+    """The bar's fields as plain lines: `task: epoch 3/20  success 0.41  0:05:12 elapsed, ETA
+    0:29:30`. The ETA is this process's pace (compile included) over the epochs left."""
+
+    def __init__(self, console: Console):
+        self.console, self.tasks = console, {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def add_task(self, description: str, *, total: int, completed: int = 0, **fields) -> int:
+        self.tasks[len(self.tasks)] = dict(description=description, total=total,
+                                           start_epoch=completed, start=time.perf_counter())
+        return len(self.tasks) - 1
+
+    def update(self, task: int, *, completed: int, success: str = "-") -> None:
+        t = self.tasks[task]
+        elapsed = time.perf_counter() - t["start"]
+        eta = elapsed / max(completed - t["start_epoch"], 1) * (t["total"] - completed)
+        self.console.print(f"{t['description']}: epoch {completed}/{t['total']}  success "
+                           f"{success}  {_clock(elapsed)} elapsed, ETA {_clock(eta)}",
+                           highlight=False, markup=False, soft_wrap=True)
 
 
 def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK_EPOCHS,

@@ -55,7 +55,8 @@ def test_driver_prunes_to_the_final_checkpoint(uninterrupted):
     assert (_directory(root / "work") / runner.HISTORY_FILE).exists()
 
 
-def test_records_ahead_of_the_checkpoint_resume_exactly(uninterrupted, tmp_path, monkeypatch):
+def test_records_ahead_of_the_checkpoint_resume_exactly(uninterrupted, tmp_path, monkeypatch,
+                                                        capsys):
     with monkeypatch.context() as m:
         _crash_on_save(m, at_call=2)
         with pytest.raises(KeyboardInterrupt):
@@ -64,8 +65,13 @@ def test_records_ahead_of_the_checkpoint_resume_exactly(uninterrupted, tmp_path,
     assert checkpoint.all_steps(directory) == [1]
     with np.load(directory / runner.HISTORY_FILE) as f:
         assert f["epoch"].shape[1] == 2  # the records got one epoch further than the checkpoint
-    resumed = runner.run_cell(CELL, str(tmp_path), show_progress=False)
+    capsys.readouterr()
+    resumed = runner.run_cell(CELL, str(tmp_path))
     assert resumed.resumed_from_epoch == 1
+    # Not a terminal (captured), so one progress line per chunk, counted from the resume.
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ": epoch " in ln]
+    assert [ln.split(": epoch ")[1].split()[0] for ln in lines] == ["2/3", "3/3"]
+    assert all("elapsed, ETA" in ln for ln in lines)
     _assert_same_records(resumed.records, uninterrupted[0].records)
 
 
