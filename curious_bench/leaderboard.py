@@ -138,7 +138,8 @@ def competence_times(trials: list[Trial], threshold: float) -> dict[str, stats.C
             for m in np.flatnonzero(first.achievable)}
 
 
-def summarize(key: Key, trials: list[Trial]) -> Row:
+def summarize(key: Key, trials: list[Trial], failed: list[Trial] = ()) -> Row:
+    """The row of a group's finished trials; its `failed` (diverged) seeds count in its cost."""
     finals, aucs = [_final(t) for t in trials], [_auc(t) for t in trials]
     first = trials[0]
     names = first.module_names
@@ -156,7 +157,8 @@ def summarize(key: Key, trials: list[Trial]) -> Row:
                final_iqm_ci=stats.iqm_ci(finals), auc=float(np.mean(aucs)),
                auc_ci=float(stats.seed_ci(aucs)[1]), modules=modules,
                env_steps=int(first.meta["env_steps"] or 0),
-               wall_time=cells_wall_time(trials), device=first.meta["device"] or "")
+               wall_time=cells_wall_time([*trials, *failed]), device=first.meta["device"] or "",
+               failed_epochs=diverged_epochs(failed))
 
 
 def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str) -> None:
@@ -245,13 +247,19 @@ def cells_wall_time(trials: list[Trial]) -> float:
     return float(sum(per_cell.values()))
 
 
+def diverged_epochs(failed: list[Trial]) -> tuple[int, ...]:
+    """The epochs at which a group's diverged seeds failed, in order."""
+    return tuple(sorted(int(t.meta["failed_epoch"]) for t in failed))
+
+
 def failed_row(key: Key, failed: list[Trial]) -> Row:
     """A group in which every seed diverged: no statistics, only that it failed."""
     nan = float("nan")
     return Row(*key, seeds=0, final=nan, final_ci=nan, final_iqm=nan, final_iqm_ci=(nan, nan),
                auc=nan, auc_ci=nan, modules={}, env_steps=0,
                wall_time=cells_wall_time(failed),
-               device=failed[0].meta["device"] or "", final_mark=FAILED, auc_mark=FAILED)
+               device=failed[0].meta["device"] or "", final_mark=FAILED, auc_mark=FAILED,
+               failed_epochs=diverged_epochs(failed))
 
 
 def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE,
@@ -259,17 +267,11 @@ def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE,
     """One row per group of finished trials (marked against `baseline`), and one per group of
     failed trials only; every row lists the epochs at which its failed seeds diverged."""
     groups, failed_groups = group(trials), group(list(failed))
-    rows = [summarize(k, v) for k, v in sorted(groups.items())]
+    rows = [summarize(k, v, failed_groups.get(k, [])) for k, v in sorted(groups.items())]
     mark_against(rows, groups, baseline)
     primary_against(rows, groups)
     rows += [failed_row(k, v) for k, v in failed_groups.items() if k not in groups]
     rows.sort(key=lambda r: Key(r.protocol, r.version, r.budget, r.task, r.agent))
-    for row in rows:
-        key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
-        row.failed_epochs = tuple(sorted(int(t.meta["failed_epoch"])
-                                         for t in failed_groups.get(key, [])))
-        # What the row cost includes a cell whose every seed diverged.
-        row.wall_time = cells_wall_time([*groups.get(key, []), *failed_groups.get(key, [])])
     return rows
 
 
