@@ -429,7 +429,8 @@ def _anchor(heading: str) -> str:
 def to_markdown(rows: list[Row], baseline: str,
                 images: list[tuple[str, str]] = (), orders: list[str] = ()) -> str:
     """The page: the pre-registered primary measures, one headline table per protocol version,
-    the developmental orders (`orders`, from `order_markdown`), how to read them, every row,
+    the developmental orders and module selection (`orders`, from `order_markdown` and
+    `selection_markdown`), how to read them, every row,
     then the figures (`images`: (caption, path relative to the page))."""
     lines = ["# curious_bench leaderboard", "",
              f"One table per protocol version, its agents side by side; "
@@ -570,19 +571,26 @@ def _developing(agents: dict[str, list[Trial]]) -> bool:
     return int(first.achievable.sum()) >= 2
 
 
-def order_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
-    """Per task with several achievable modules and per agent, for each protocol's latest
-    version: in how many seeds the modules first reached 0.5 and 0.9 in each order (SPEC
-    finding 1: the developmental order)."""
+def _latest_tasks(groups: dict[Key, list[Trial]]) -> list[tuple[Key, dict[str, list[Trial]]]]:
+    """(protocol, version, budget, task) with its agents' trials, for each protocol's latest
+    version only (as the headlines: older versions stay in the full table)."""
     by_task: dict[Key, dict[str, list[Trial]]] = defaultdict(dict)
     latest: dict[str, int] = {}
     for key, members in groups.items():
         by_task[key._replace(agent="")][key.agent] = members
         latest[key.protocol] = max(latest.get(key.protocol, key.version), key.version)
+    return [(where, agents) for where, agents in sorted(by_task.items())
+            if where.version == latest[where.protocol]]
+
+
+def order_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
+    """Per task with several achievable modules and per agent, for each protocol's latest
+    version: in how many seeds the modules first reached 0.5 and 0.9 in each order (SPEC
+    finding 1: the developmental order)."""
     lines = []
-    for where, agents in sorted(by_task.items()):
-        if not _developing(agents) or where.version != latest[where.protocol]:
-            continue  # as the headlines: older versions stay in the full table only
+    for where, agents in _latest_tasks(groups):
+        if not _developing(agents):
+            continue
         lines += [f"### {where.task} ({where.protocol} v{where.version}, budget {where.budget})",
                   ""]
         header = ["agent", *(f"order to {h}" for h in stats.COMPETENCE_THRESHOLDS)]
@@ -599,6 +607,43 @@ def order_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
                  "level, and in how many seeds (`<` earlier, `=` the same epoch; a module that "
                  "never did is left out, `none`: none did).", "", *lines]
     return lines
+
+
+def selection_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
+    """Per task with several modules and per agent, for each protocol's latest version: where
+    its rollouts went, each achievable module's selection probability (the distractors'
+    summed), mean over seeds, averaged over the run and at the last epoch."""
+    lines = []
+    for where, agents in _latest_tasks(groups):
+        first = next(iter(agents.values()))[0]
+        if len(first.module_names) < 2 or any(
+                "selector_probs" not in t.epochs for ts in agents.values() for t in ts):
+            continue
+        achievable = np.flatnonzero(first.achievable)
+        others = np.flatnonzero(~np.asarray(first.achievable, bool))
+        header = ["agent", *(first.module_names[m] for m in achievable)]
+        header += [f"distractors ({len(others)}, summed)"] if len(others) else []
+        cells = []
+        for agent, trials in sorted(agents.items()):
+            # Per seed (a seed stopped at its budget's stop_at has fewer epochs): (run, last).
+            per_seed = np.array([[(p.mean(0), p[-1]) for p in _selection(t, achievable, others)]
+                                 for t in trials])  # seeds, columns, (run, last)
+            cells.append([agent, *(f"{run:.2f} / {last:.2f}"
+                                   for run, last in np.nanmean(per_seed, axis=0))])
+        lines += [f"### {where.task} ({where.protocol} v{where.version}, budget {where.budget})",
+                  "", *markdown_table(header, cells), ""]
+    if lines:
+        lines = ["## Module selection", "",
+                 "Where each agent's rollouts went: the probability of selecting each module, "
+                 "mean over seeds, averaged over the run / at the last epoch (uniform: 1 / the "
+                 "number of modules).", "", *lines]
+    return lines
+
+
+def _selection(trial: Trial, achievable: np.ndarray, others: np.ndarray) -> list[np.ndarray]:
+    """Per epoch: each achievable module's selection probability, then the distractors' sum."""
+    probs = trial.epochs["selector_probs"]
+    return [probs[:, m] for m in achievable] + ([probs[:, others].sum(1)] if len(others) else [])
 
 
 def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_OUT,
@@ -624,7 +669,8 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
     images = _figures(groups, out_dir) if with_figures else []
     paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
              "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}
-    paths["md"].write_text(to_markdown(rows, baseline, images, order_markdown(groups)))
+    paths["md"].write_text(to_markdown(rows, baseline, images,
+                                       order_markdown(groups) + selection_markdown(groups)))
     paths["csv"].write_text(to_csv(rows))
     paths["html"].write_text(to_html(rows, baseline, images))
     paths["records"].write_text(records_csv(trials))

@@ -19,9 +19,10 @@ OTHER_BUDGET = dataclasses.replace(BUDGET, n_epochs=3)
 
 
 def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUDGET,
-           modules=(0.5, 0.5), tag="", curve=None, cell="c", wall=10.0):
+           modules=(0.5, 0.5), tag="", curve=None, cell="c", wall=10.0, probs=None):
     """One finished trial whose last epoch has achievable success `final`; `curve`: optional
-    per-epoch (reach, push0) success, one pair per epoch (default: `modules` every epoch)."""
+    per-epoch (reach, push0) success, one pair per epoch (default: `modules` every epoch);
+    `probs`: optional per-epoch selection probabilities (reach, push0, distract0)."""
     tid = f"{protocol}-{version}-{proto.budget_digest(budget)}-{agent}-{seed}{tag}"
     config = {"train": proto.jsonable(budget), "seed": seed, "tag": tag}
     curve = [modules, modules] if curve is None else curve
@@ -33,7 +34,8 @@ def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUD
                  achievable_json="[true, true, false]", env_steps=100 * n, wall_time=wall)
     epochs = [dict(trial_id=tid, epoch=e + 1, env_steps=100 * (e + 1), wall_time=5.0 * (e + 1),
                    eval_success_mean=final * (e + 1) / n,
-                   eval_success_json=to_json([*curve[e], np.nan]), metrics_json="{}")
+                   eval_success_json=to_json([*curve[e], np.nan]), metrics_json="{}",
+                   **({} if probs is None else {"selector_probs_json": to_json(probs[e])}))
               for e in range(n)]
     store.write_results([trial], epochs)
 
@@ -240,6 +242,28 @@ def test_rows_of_a_protocol_without_a_primary_measure_have_none(store):
         _trial(store, "curious", seed, 0.5)
     (row,) = lb.build_rows(store.trials())
     assert row.primary == "" and lb.primary_markdown([row]) == []
+
+
+def test_module_selection_is_averaged_per_seed_over_the_run_and_at_the_end(store, tmp_path):
+    uniform = [(1 / 3, 1 / 3, 1 / 3)] * 2
+    _trial(store, "curious", 0, 0.5, probs=[(0.2, 0.4, 0.4), (0.6, 0.2, 0.2)])
+    _trial(store, "curious", 1, 0.5, probs=[(0.4, 0.2, 0.4), (0.8, 0.1, 0.1)])
+    for seed in range(2):
+        _trial(store, "muvfa-random", seed, 0.5, probs=uniform)
+    lines = lb.selection_markdown(lb.group(store.trials()))
+    assert lines[0] == "## Module selection"
+    assert "| agent | reach | push0 | distractors (1, summed) |" in lines
+    # per seed (run mean, last): reach (0.4, 0.6), (0.6, 0.8); push0 (0.3, 0.2), (0.15, 0.1);
+    # distract0 (0.3, 0.2), (0.25, 0.1)
+    assert "| curious | 0.50 / 0.70 | 0.23 / 0.15 | 0.28 / 0.15 |" in lines
+    assert "| muvfa-random | 0.33 / 0.33 | 0.33 / 0.33 | 0.33 / 0.33 |" in lines
+    assert "## Module selection" in lb.write(store.path, tmp_path / "b", with_figures=False)[
+        "md"].read_text()
+
+
+def test_no_selection_table_without_recorded_probabilities(store):
+    _trial(store, "curious", 0, 0.5)
+    assert lb.selection_markdown(lb.group(store.trials())) == []
 
 
 def test_developmental_order_counts_each_seeds_order(store, tmp_path):
