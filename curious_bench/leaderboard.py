@@ -634,9 +634,12 @@ def selection_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
                   "", *markdown_table(header, cells), ""]
     if lines:
         lines = ["## Module selection", "",
-                 "Where each agent's rollouts went: the probability of selecting each module, "
-                 "mean over seeds, averaged over the run / at the last epoch (uniform: 1 / the "
-                 "number of modules).", "", *lines]
+                 "Where each agent's practice went: the probability with which each module "
+                 "was drawn for a rollout (and, for the modular agents, for its share of the "
+                 "minibatch), mean over seeds, averaged over the run / at the last epoch "
+                 "(uniform: 1 / the number of modules). `her-flat`'s policy always sees every "
+                 "module's goal; its draw only picks the module its evaluation scores.", "",
+                 *lines]
     return lines
 
 
