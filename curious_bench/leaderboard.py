@@ -188,10 +188,13 @@ def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str)
 
 
 def registered_primary(protocol: str, version: int) -> PrimaryMeasure | None:
-    """The primary measure of a registered protocol at that version (None for any other)."""
+    """The primary measure of a registered protocol at that version (None for any other, and
+    for a scaling study, whose test runs per point with a correction: `scaling.primary_tests`)."""
     if protocol not in list_protocols():
         return None
     registered = get_protocol(protocol)
+    if registered.points:
+        return None
     return registered.primary if registered.version == version else None
 
 

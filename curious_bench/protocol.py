@@ -168,7 +168,9 @@ class PrimaryMeasure:
 
     @property
     def name(self) -> str:
-        return f"t{round(100 * self.threshold)}(mean of {', '.join(self.modules)})"
+        modules = (self.modules[0] if len(self.modules) == 1
+                   else f"mean of {', '.join(self.modules)}")
+        return f"t{round(100 * self.threshold)}({modules})"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -316,7 +318,8 @@ def _studies() -> list[Protocol]:
                       "allocation's budget in 40 short epochs, 10 seeds: time to 0.9 against N, "
                       "about 4 hours of a 2-core CPU",
                       tuple(distractor_point(d, "1A") for d in (0, 1, 3, 7, 15)),
-                      COMPARED, tuple(range(10)), BUDGETS["scaling-allocation"]),
+                      COMPARED, tuple(range(10)), BUDGETS["scaling-allocation"],
+                      primary=PrimaryMeasure(("reach",), 0.9, "curious", DEFAULT_BASELINE)),
         scaling_study("full", 2, "both series to 16 / 13 modules, 10 seeds, paper budget",
                       tuple(distractor_point(d) for d in range(13))
                       + tuple(achievable_point(n) for n in range(1, 14)),

@@ -26,6 +26,7 @@ peak memory) and their figures.
 from __future__ import annotations
 
 import json
+import math
 import pathlib
 
 import numpy as np
@@ -171,6 +172,70 @@ def growth_markdown(study: Protocol, rows: list[dict], threshold: float = 0.9) -
                    "bootstrap resamples of the seeds within each point.\n")
 
 
+def primary_tests(study: Protocol, trials: list[Trial]) -> list[dict]:
+    """The study's pre-registered primary test (`study.primary`) at each point: the measure's
+    median over seeds for its agent and its baseline, and the one-tailed exact Mann-Whitney p
+    that the agent is earlier (`stats.time_pvalues`). Tested at every point with more than one
+    module (with one there is nothing to select: reported, not tested), Bonferroni over those
+    points: significant at p < alpha / their number. `complete`: both agents have all the
+    study's seeds there (the look is the table once every point is)."""
+    measure = study.primary
+    if measure is None:
+        return []
+    points = list({p.task_id: p for p in reversed(study.points)}.values())[::-1]  # one per task
+    tested = [p for p in points if p.n_modules > 1]
+    alpha = measure.alpha / len(tested)
+    groups, out = group_trials(study, trials), []
+    for p in points:
+        mine, base = groups.get((p.task_id, measure.agent)), groups.get((p.task_id,
+                                                                          measure.baseline))
+        if not mine or not base:
+            continue
+        times = [stats.seeds_time_to_competence(ts, measure.modules, measure.threshold)
+                 for ts in (mine, base)]
+        (median, censored), (base_median, base_censored) = (stats.median_time(*c)
+                                                            for c in times)
+        p_earlier = stats.time_pvalues(*times[0], *times[1])[0] if p in tested else math.nan
+        out.append(dict(n_modules=p.n_modules, task=p.task_id, agent=measure.agent,
+                        seeds=len(mine), median=median, censored=censored,
+                        baseline=measure.baseline, baseline_seeds=len(base),
+                        baseline_median=base_median, baseline_censored=base_censored,
+                        tested=p in tested, p_earlier=p_earlier, alpha=alpha,
+                        significant=bool(p in tested and p_earlier < alpha),
+                        complete=len(mine) == len(base) == len(study.seeds)))
+    return out
+
+
+def primary_markdown(study: Protocol, rows: list[dict]) -> str:
+    """The primary test's table and what it was declared as; says so when it is not yet the
+    look (a point without all its seeds, or a point not run)."""
+    measure = study.primary
+    if measure is None:
+        return ""
+    points = {p.task_id: p for p in study.points}.values()
+    k = sum(p.n_modules > 1 for p in points)
+    done = sum(r["complete"] for r in rows)
+    header = ["modules", "task", f"`{measure.agent}`", f"`{measure.baseline}`",
+              f"p (`{measure.agent}` earlier)", f"significant at p < {measure.alpha / k:.2g}"]
+    body = "\n".join(markdown_table(header, (
+        [r["n_modules"], f"`{r['task']}`",
+         f"{stats.format_time(r['median'], r['censored'])} ({r['seeds']} seeds)",
+         f"{stats.format_time(r['baseline_median'], r['baseline_censored'])} "
+         f"({r['baseline_seeds']} seeds)",
+         f"{r['p_earlier']:.2g}" if r["tested"] else "not tested",
+         ("yes" if r["significant"] else "no") if r["tested"] else ""] for r in rows))) + "\n"
+    status = ("" if done == len(points) else
+              f"\n\n**Not the pre-registered look:** {done} of {len(points)} points have every "
+              f"seed of both agents; the test is read once, when all have.")
+    return (f"Declared with the study before its first cell ran (`curious_bench/protocol.py`, "
+            f"`notes/`): per seed, **{measure.name}** in env steps (censored at the budget), "
+            f"median over seeds in the table; `{measure.agent}` earlier than "
+            f"`{measure.baseline}` by the one-tailed exact Mann-Whitney U test (a censored time "
+            f"later than every observed one) at each point with more than one module, alpha "
+            f"{measure.alpha} Bonferroni-corrected over those {k} points. With one module both "
+            f"agents have nothing to select: reported, not tested.{status}\n\n{body}")
+
+
 def steps_per_second(trials: list[Trial]) -> float:
     """Training env steps/s of a cell (its seeds run in one program): the steps after its first
     chunk over the wall time after it, so neither compilation nor an interrupted earlier call
@@ -231,6 +296,9 @@ RESULT_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "failed", "fi
                   *(f"t{h}{part}" for h in (50, 90)
                     for part in ("", "_censored", "_q25", "_q75", "_mark", "_p_earlier",
                                  "_p_later")))
+PRIMARY_COLUMNS = ("n_modules", "task", "agent", "seeds", "median", "censored", "baseline",
+                   "baseline_seeds", "baseline_median", "baseline_censored", "tested",
+                   "p_earlier", "alpha", "significant", "complete")
 GROWTH_COLUMNS = ("series", "agent", "points", "exponent", "lo", "hi", "censored")
 COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps", "sample_updates",
                 "env_steps_per_s", "compile_s", "wall_s", "peak_memory_mib", "device")
@@ -311,15 +379,20 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
     out.mkdir(parents=True, exist_ok=True)
     results, cost = tables(study, store)
     growth = growth_exponents(study, store.trials(study.name))
+    primary = primary_tests(study, store.trials(study.name))
     title = f"Scaling study `{study.study}` (v{study.version}): {study.description}"
     source = f"\nRegenerate: `{command}`\n" if command else ""
+    tested = (f"## Pre-registered primary test\n\n{primary_markdown(study, primary)}\n"
+              if study.primary else "")
     files = {
-        "results.md": f"# {title}\n\n{results_markdown(study, results)}\n## Growth with N\n\n"
+        "results.md": f"# {title}\n\n{tested}## Every point\n\n"
+                      f"{results_markdown(study, results)}\n## Growth with N\n\n"
                       f"{growth_markdown(study, growth)}{source}",
         "growth.csv": to_csv(growth, GROWTH_COLUMNS),
         "results.csv": to_csv(results, RESULT_COLUMNS),
         "cost.md": f"# {title}: cost\n\n{cost_markdown(cost)}{source}",
         "cost.csv": to_csv(cost, COST_COLUMNS),
+        **({"primary.csv": to_csv(primary, PRIMARY_COLUMNS)} if study.primary else {}),
     }
     for name, text in files.items():
         (out / name).write_text(text)

@@ -225,3 +225,47 @@ def test_growth_exponent_known_answer_with_a_bootstrap_ci():
     assert row["lo"] < 1.0 < row["hi"] and not row["censored"]
     table = scaling.growth_markdown(study, list(rows.values()))
     assert "| distractors | curious | 2 | 1.00 |" in table
+
+
+def test_primary_test_is_bonferroni_corrected_over_the_points_with_a_choice(tmp_path):
+    measure = proto.PrimaryMeasure(("reach",), 0.9, "curious", proto.DEFAULT_BASELINE)
+    study = dataclasses.replace(scaling.get_study("smoke"), seeds=tuple(range(5)),
+                                primary=measure)
+    one, two, three = (next(p for p in study.points if p.n_modules == n) for n in (1, 2, 3))
+
+    def reaching_at(epoch):  # reach first reaches 0.9 at `epoch` (1000 steps each), of 4
+        return [0.0] * (epoch - 1) + [0.95] * (5 - epoch) if epoch <= 4 else [0.0] * 4
+
+    # N = 2: complete separation (p = 1/252 < 0.01 / 2); N = 3: curious one seed earlier;
+    # N = 1: the same times for both (reported, not tested).
+    plan = {two: ((1, 1, 2, 2, 2), (3, 3, 4, 4, 5)), three: ((1, 2, 2, 3, 5), (2, 2, 3, 3, 5)),
+            one: ((1, 1, 1, 1, 1), (1, 1, 1, 1, 1))}
+    trials = [fake_trial(study, p.task_id, agent, s, reaching_at(e))
+              for p, times in plan.items() for agent, epochs in zip(study.agents, times)
+              for s, e in enumerate(epochs)]
+    rows = {r["n_modules"]: r for r in scaling.primary_tests(study, trials)}
+    assert sorted(rows) == [1, 2, 3]  # one row per task, though N = 2 is in both series
+    assert rows[2]["p_earlier"] == pytest.approx(1 / 252) and rows[2]["significant"]
+    assert rows[2]["alpha"] == pytest.approx(0.005)
+    assert (rows[2]["median"], rows[2]["baseline_median"]) == (2000.0, 4000.0)
+    assert rows[3]["tested"] and not rows[3]["significant"] and rows[3]["p_earlier"] > 0.005
+    assert not rows[1]["tested"] and np.isnan(rows[1]["p_earlier"]) and not rows[1]["significant"]
+    assert all(r["complete"] for r in rows.values())
+    md = scaling.primary_markdown(study, list(rows.values()))
+    assert "Bonferroni-corrected over those 2 points" in md and "significant at p < 0.005" in md
+    assert "| 1 | `PointPush-Standin-1A-v1` |" in md and "not tested" in md
+    assert "Not the pre-registered look" not in md
+    # A point missing: the page says it is not yet the look.
+    partial = [t for t in trials if t.meta["task"] != three.task_id]
+    md = scaling.primary_markdown(study, scaling.primary_tests(study, partial))
+    assert "**Not the pre-registered look:** 2 of 3 points" in md
+    # A study's primary measure is the scaling report's, not the leaderboard's (uncorrected).
+    assert scaling.primary_tests(dataclasses.replace(study, primary=None), trials) == []
+
+
+def test_the_allocation_study_declares_its_primary_measure_and_the_leaderboard_leaves_it():
+    study = scaling.get_study("allocation")
+    assert study.primary == proto.PrimaryMeasure(("reach",), 0.9, "curious",
+                                                 proto.DEFAULT_BASELINE, alpha=0.01)
+    assert sum(p.n_modules > 1 for p in study.points) == 4  # alpha 0.0025 per point
+    assert leaderboard.registered_primary(study.name, study.version) is None
