@@ -174,7 +174,7 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
         store: the SQLite results store (created if missing; a foreign file is refused).
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/.
         chunk_epochs: epochs per jitted call (checkpoints and progress between chunks; default:
-            the protocol's, 10 for paper and 1 otherwise).
+            the protocol's: 10 for the paper-budget protocols, 2 for develop, 1 otherwise).
         budget: fields of the protocol's budget to override (a run with any is then
             "<protocol>-custom-<hash>").
         pool: where the cells run.
@@ -274,7 +274,8 @@ def learnability(store: tuple[str, ...], out: str | None = None, protocol_prefix
 def scaling(study: str = "reduced", store: str | None = None, out: str | None = None,
             work_dir: str = DEFAULT_WORK_DIR, pool: Executor = ExecutorOptions()) -> None:
     """The scaling study: results and cost against the number of modules, in two series
-    (4 achievable modules + distractors; achievable modules from more cubes). Finished cells
+    (Reach, or 4M's four modules for `full`, plus distractors; achievable modules from more
+    cubes; `allocation` has the first only). Finished cells
     in the store are skipped; then the tables and figures are (re)written.
 
     Args:

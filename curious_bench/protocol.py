@@ -12,9 +12,11 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
     develop  cube modules on a CPU: Reach, Push of 2 cubes and 4 distractors, small learner
     learnability, learnability-small  one cube module alone, to 0.9 (the budget's stop_at)
     paper  SPEC §3: 10 seeds at the original budget, batch 4 864 (GPU or cluster)
+    paper-perturbation  paper on 4M with a sensory fault on cube 0 after 250 epochs (finding 5)
 
-A scaling study is a protocol too, one whose tasks are the points of two series (`Point`:
-a task and its number of modules): `scaling-smoke`, `scaling-reduced`, `scaling-full`, run by
+A scaling study is a protocol too, one whose tasks are the points of one or two series
+(`Point`: a task and its number of modules): `scaling-smoke`, `scaling-reduced`,
+`scaling-allocation`, `scaling-full`, run by
 `curious-bench scaling --study <name>` (or `run --protocol scaling-<name>`) and reported
 against the number of modules by `curious_bench.scaling`. One registry holds them all.
 """
@@ -72,7 +74,8 @@ BUDGETS: dict[str, TrainConfig] = {
     # episodes: 12.8 sample-updates per env step) on R2P4D, 1.6 M env steps and 2.05e7
     # sample-updates per seed in 40 epochs of 40 000 env steps (a time to 0.5 near 1 M is known
     # to 4 %). Measured on 2 cores: 430 us per seed and env step with 4 seeds vmapped, 490 with
-    # 2, so seeds 0-3, 4-7 and 8-9 take about 1.97 h per agent (notes/2026-12-18-develop.md).
+    # 2, so seeds 0-3, 4-7 and 8-9 take about 1.97 h per agent (notes/2026-12-18-develop.md);
+    # measured once run: about 2.4 h per agent.
     "develop": TrainConfig(n_envs=16, n_epochs=40, cycles_per_epoch=50, n_updates=40,
                            batch_size=256, buffer_episodes=20_000, n_eval=60),
     # learnability v1: one module alone at the original's learner budget (its 19 workers: 38
