@@ -13,6 +13,7 @@ import dataclasses
 import importlib
 import importlib.metadata
 import os
+import sys
 from typing import Literal
 
 from curious_bench.core.errors import UserError
@@ -131,14 +132,21 @@ def load_plugins() -> None:
     if _plugins_loaded:
         return
     _plugins_loaded = True
-    names = [e.value for e in importlib.metadata.entry_points(group=PLUGIN_GROUP)]
-    names += [n.strip() for n in os.environ.get(PLUGIN_ENV, "").split(",") if n.strip()]
-    for name in names:
+    names = [e.module for e in importlib.metadata.entry_points(group=PLUGIN_GROUP)]
+    from_env = [n.strip() for n in os.environ.get(PLUGIN_ENV, "").split(",") if n.strip()]
+    if from_env and os.getcwd() not in sys.path:
+        # A console script's sys.path starts at its venv's bin/, not the working directory, so
+        # `CURIOUS_BENCH_AGENT_MODULES=my_agents curious-bench run` would not find ./my_agents.py;
+        # appended, so it never shadows an installed module.
+        sys.path.append(os.getcwd())
+    for name in names + from_env:
         try:
             importlib.import_module(name)
         except ImportError as e:
             raise UserError(f"cannot import agent module {name!r} ({PLUGIN_GROUP} entry point "
                              f"or ${PLUGIN_ENV}): {e}") from e
+        except UserError as e:  # e.g. a second agent under a taken name: say whose
+            raise UserError(f"agent module {name!r}: {e}") from e
 
 
 def get(name: str) -> Agent:
