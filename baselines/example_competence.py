@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from curious_bench.core.errors import UserError
+
 from . import agents
 from . import selectors as sel
 
@@ -36,8 +38,8 @@ class InverseCompetence:
 
     def __post_init__(self):
         if self.window < 1 or not 0.0 <= self.eps <= 1.0:
-            raise ValueError(f"InverseCompetence needs window >= 1 and eps in [0, 1], "
-                             f"got window={self.window}, eps={self.eps}")
+            raise UserError(f"InverseCompetence needs window >= 1 and eps in [0, 1], "
+                            f"got window={self.window}, eps={self.eps}")
 
     def build(self) -> sel.ModuleSelector:
         return inverse_competence(self.window, self.eps)

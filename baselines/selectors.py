@@ -32,6 +32,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from curious_bench.core.errors import UserError
+
 WINDOW = 300  # l: competence window (the queue holds 2l results)
 EPSILON = 0.4  # share of uniform selection mixed into p_LP
 
@@ -185,9 +187,9 @@ def learning_progress(window: int = WINDOW, eps: float = EPSILON) -> ModuleSelec
 
 def _check_window_eps(window: int, eps: float | None = None):
     if window < 1:
-        raise ValueError(f"selector window must be >= 1, got {window}")
+        raise UserError(f"selector window must be >= 1, got {window}")
     if eps is not None and not 0.0 <= eps <= 1.0:
-        raise ValueError(f"selector eps must be in [0, 1], got {eps}")
+        raise UserError(f"selector eps must be in [0, 1], got {eps}")
 
 
 @dataclasses.dataclass(frozen=True)

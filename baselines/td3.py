@@ -25,6 +25,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from curious_bench.core.errors import UserError
+
 from . import agents, ddpg, goal_layouts, learners
 from . import networks as nets
 from .replay import Transitions
@@ -42,8 +44,8 @@ class TD3:
 
     def __post_init__(self):
         if self.policy_delay < 1 or self.target_noise < 0 or self.noise_clip < 0:
-            raise ValueError(f"TD3 needs policy_delay >= 1 and target_noise, noise_clip >= 0, "
-                             f"got {self}")
+            raise UserError(f"TD3 needs policy_delay >= 1 and target_noise, noise_clip >= 0, "
+                            f"got {self}")
 
     def build(self, hp: ddpg.DDPGConfig) -> learners.LearnerOps:
         return learners.LearnerOps(

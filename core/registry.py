@@ -26,7 +26,8 @@ class Registry(Generic[T]):
 
     def register(self, name: str, item: T, *, overwrite: bool = False) -> T:
         if name in self._items and not overwrite and self._items[name] != item:
-            raise ValueError(f"{self.kind} {name!r} is already registered")
+            raise UserError(f"{self.kind} {name!r} is already registered (give yours another "
+                            f"name)")
         self._items[name] = item
         return item
 
