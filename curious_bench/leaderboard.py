@@ -92,6 +92,9 @@ class Row:
     primary: str = ""
     primary_time: tuple[float, bool] = (math.nan, False)
     primary_p: tuple[float, float] = (math.nan, math.nan)
+    # On the tested row: whether both agents ran every seed the protocol declares (finished or
+    # diverged), so that the test is the pre-registered look and not one on part of the data.
+    primary_complete: bool = False
 
 
 FAILED = "failed"  # the mark of a row whose every seed diverged
@@ -198,8 +201,15 @@ def registered_primary(protocol: str, version: int) -> PrimaryMeasure | None:
     return registered.primary if registered.version == version else None
 
 
-def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
-    """Each row's value of its protocol's primary measure, and the test on the agent's row."""
+def primary_against(rows: list[Row], groups: dict[Key, list[Trial]],
+                    failed_groups: dict[Key, list[Trial]] | None = None) -> None:
+    """Each row's value of its protocol's primary measure, and the test on the agent's row,
+    with whether both agents have run all the protocol's seeds."""
+    failed_groups = failed_groups or {}
+
+    def ran(key: Key) -> set[int]:
+        return {int(t.meta["seed"]) for t in groups.get(key, []) + failed_groups.get(key, [])}
+
     for row in rows:
         key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
         measure = registered_primary(row.protocol, row.version)
@@ -211,6 +221,9 @@ def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
         if row.agent == measure.agent and base is not None:
             theirs = stats.seeds_time_to_competence(base, measure.modules, measure.threshold)
             row.primary_p = stats.time_pvalues(*mine, *theirs)
+            declared = set(get_protocol(row.protocol).seeds)
+            row.primary_complete = (ran(key) >= declared
+                                    and ran(key._replace(agent=measure.baseline)) >= declared)
 
 
 def primary_markdown(rows: list[Row]) -> list[str]:
@@ -223,6 +236,10 @@ def primary_markdown(rows: list[Row]) -> list[str]:
         base = next(r for r in rows if (r.protocol, r.version, r.budget, r.task, r.agent)
                     == (row.protocol, row.version, row.budget, row.task, measure.baseline))
         verdict = ("significant" if row.primary_p[0] < measure.alpha else "not significant")
+        if not row.primary_complete:
+            verdict = (f"not the pre-registered look, which needs all "
+                       f"{len(get_protocol(row.protocol).seeds)} of the protocol's seeds for "
+                       f"both agents")
         lines += [f"- {row.protocol} v{row.version}, {row.task}: **{measure.name}**, "
                   f"`{row.agent}` {stats.format_time(*row.primary_time)} vs `{base.agent}` "
                   f"{stats.format_time(*base.primary_time)} (median env steps over "
@@ -272,7 +289,7 @@ def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE,
     groups, failed_groups = group(trials), group(list(failed))
     rows = [summarize(k, v, failed_groups.get(k, [])) for k, v in sorted(groups.items())]
     mark_against(rows, groups, baseline)
-    primary_against(rows, groups)
+    primary_against(rows, groups, failed_groups)
     rows += [failed_row(k, v) for k, v in failed_groups.items() if k not in groups]
     rows.sort(key=lambda r: Key(r.protocol, r.version, r.budget, r.task, r.agent))
     return rows
@@ -465,7 +482,8 @@ def to_csv(rows: list[Row]) -> str:
                        for part in ("", "_censored", "_mark", "_p_earlier", "_p_later")],
                      "env_steps", "cells_wall_time_s", "device", "failed_seeds",
                      "failed_epochs", "primary_measure", "primary_median",
-                     "primary_censored", "primary_p_earlier", "primary_p_later"])
+                     "primary_censored", "primary_p_earlier", "primary_p_later",
+                     "primary_complete"])
 
     def line(r: Row) -> list:
         times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
@@ -476,7 +494,8 @@ def to_csv(rows: list[Row]) -> str:
                 r.auc_mark, *r.auc_p,
                 *[r.modules.get(m, "") for m in modules], *times, r.env_steps, r.wall_time,
                 r.device, len(r.failed_epochs), " ".join(map(str, r.failed_epochs)),
-                r.primary, *(r.primary_time if r.primary else ("", "")), *r.primary_p]
+                r.primary, *(r.primary_time if r.primary else ("", "")), *r.primary_p,
+                r.primary_complete if np.isfinite(r.primary_p[0]) else ""]
 
     return csv_text(header, map(line, rows))
 

@@ -235,6 +235,23 @@ def test_a_pre_registered_primary_measure_known_answer(store, tmp_path, monkeypa
     csv_rows = {r["agent"]: r for r in csv.DictReader(io.StringIO(paths["csv"].read_text()))}
     assert float(csv_rows["curious"]["primary_p_earlier"]) == pytest.approx(1 / 252)
     assert csv_rows["muvfa-random"]["primary_censored"] == "True"
+    assert rows["curious"].primary_complete and csv_rows["curious"]["primary_complete"] == "True"
+
+
+def test_a_primary_test_on_part_of_the_seeds_is_not_the_registered_look(store, monkeypatch):
+    # smoke declares seeds 0 and 1; with seed 1 of the baseline missing the test is computed
+    # but not announced as the pre-registered result.
+    measure = proto.PrimaryMeasure(("reach",), 0.9, "curious", "muvfa-random")
+    monkeypatch.setattr(lb, "registered_primary", lambda name, version: measure)
+    for seed in (0, 1):
+        _trial(store, "curious", seed, 0.9, curve=[(0.9, 0.7), (1.0, 1.0)])
+    _trial(store, "muvfa-random", 0, 0.6, curve=[(0.9, 0.1), (1.0, 0.2)])
+    rows = lb.build_rows(store.trials())
+    (tested,) = [r for r in rows if r.agent == "curious"]
+    assert np.isfinite(tested.primary_p[0]) and not tested.primary_complete
+    md = "\n".join(lb.primary_markdown(rows))
+    assert "not the pre-registered look, which needs all 2 of the protocol's seeds" in md
+    assert "significant at alpha" not in md
 
 
 def test_rows_of_a_protocol_without_a_primary_measure_have_none(store):
