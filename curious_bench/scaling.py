@@ -25,6 +25,7 @@ peak memory) and their figures.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import pathlib
@@ -32,6 +33,7 @@ import pathlib
 import numpy as np
 
 from curious_bench import leaderboard, stats
+from curious_bench.baselines import agents as agent_registry
 from curious_bench.core.registry import lookup
 from curious_bench.protocol import (
     Protocol,
@@ -56,6 +58,15 @@ def list_studies() -> list[str]:
 def get_study(name: str) -> Protocol:
     """The scaling study `name` (`reduced`: the protocol `scaling-reduced`)."""
     return lookup("scaling study", name, _studies())
+
+
+def with_agents(study: Protocol, agents: tuple[str, ...]) -> Protocol:
+    """The study with more agents beside its own (a plug-in, another shipped agent): their cells
+    run and their rows join the tables, marked against the study's baseline; the study's own
+    trials and its pre-registered test are unchanged. An unknown name is a one-line error."""
+    for name in agents:
+        agent_registry.get(name)
+    return dataclasses.replace(study, agents=tuple(dict.fromkeys(study.agents + tuple(agents))))
 
 
 def run(study: Protocol, store: Store, work_dir: str, executor=None, **kwargs):
@@ -151,11 +162,14 @@ def growth_exponents(study: Protocol, trials: list[Trial], threshold: float = 0.
                         / (centred @ centred))
 
             samples = [c.steps for c in times]
-            ci = bootstrap(samples, slope, n_resamples=n_resamples, method="percentile",
-                           random_state=seed).confidence_interval
+            if min(map(len, samples)) < 2:  # one seed at a point (the rest diverged): no CI
+                low = high = math.nan
+            else:
+                ci = bootstrap(samples, slope, n_resamples=n_resamples, method="percentile",
+                               random_state=seed).confidence_interval
+                low, high = ci.low, ci.high
             out.append(dict(series=series, agent=agent, points=len(cells),
-                            exponent=float(slope(*samples)), lo=float(ci.low),
-                            hi=float(ci.high),
+                            exponent=float(slope(*samples)), lo=float(low), hi=float(high),
                             censored=any(stats.median_time(*c)[1] for c in times)))
     return out
 
@@ -166,7 +180,8 @@ def growth_markdown(study: Protocol, rows: list[dict], threshold: float = 0.9) -
     body = "\n".join(markdown_table(header, (
         [r["series"], r["agent"], r["points"],
          f"{r['exponent']:.2f}" + (" (a bound: a censored median)" if r["censored"] else ""),
-         f"[{r['lo']:.2f}, {r['hi']:.2f}]"] for r in rows))) + "\n"
+         f"[{r['lo']:.2f}, {r['hi']:.2f}]" if np.isfinite(r["lo"])
+         else "none (a point with one seed)"] for r in rows))) + "\n"
     return body + ("\nTime to competence grows as N^exponent: the least-squares slope of "
                    "log(median time) on log N over the series' points; CI from 10 000 "
                    "bootstrap resamples of the seeds within each point.\n")
@@ -403,11 +418,12 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
 
 
 def main(study: str = "reduced", store: str | None = None, out: str | None = None,
-         work_dir: str = "runs", executor=None, command: str = "") -> list[pathlib.Path]:
+         work_dir: str = "runs", executor=None, command: str = "",
+         agents: tuple[str, ...] = ()) -> list[pathlib.Path]:
     """Run a scaling study (skipping finished cells) on `executor` (default: this process),
-    then write its tables and figures. Defaults: out = leaderboard/scaling/<study>/, store =
-    <out>/records.sqlite."""
-    spec = get_study(study)
+    with `agents` beside its own, then write its tables and figures. Defaults: out =
+    leaderboard/scaling/<study>/, store = <out>/records.sqlite."""
+    spec = with_agents(get_study(study), agents)
     out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
     out_dir.mkdir(parents=True, exist_ok=True)
     try:

@@ -225,6 +225,13 @@ def test_growth_exponent_known_answer_with_a_bootstrap_ci():
     assert row["lo"] < 1.0 < row["hi"] and not row["censored"]
     table = scaling.growth_markdown(study, list(rows.values()))
     assert "| distractors | curious | 2 | 1.00 |" in table
+    # One seed left at a point (the others diverged): the slope, and no CI to bootstrap.
+    lonely = [t for t in trials if t.meta["task"] != three.task_id or t.meta["seed"] == 0]
+    rows = {(r["series"], r["agent"]): r for r in scaling.growth_exponents(study, lonely,
+                                                                           n_resamples=500)}
+    row = rows[proto.DISTRACTORS, "curious"]
+    assert row["exponent"] == pytest.approx(0.0) and np.isnan(row["lo"])  # medians 2k, 2k
+    assert "none (a point with one seed)" in scaling.growth_markdown(study, [row])
 
 
 def test_primary_test_is_bonferroni_corrected_over_the_points_with_a_choice(tmp_path):
@@ -269,3 +276,24 @@ def test_the_allocation_study_declares_its_primary_measure_and_the_leaderboard_l
                                                  proto.DEFAULT_BASELINE, alpha=0.01)
     assert sum(p.n_modules > 1 for p in study.points) == 4  # alpha 0.0025 per point
     assert leaderboard.registered_primary(study.name, study.version) is None
+
+
+def test_a_study_with_another_agent_runs_its_cells_and_ranks_it_beside_its_own():
+    study = scaling.with_agents(scaling.get_study("smoke"), ("inverse-competence",))
+    assert study.agents == ("curious", proto.DEFAULT_BASELINE, "inverse-competence")
+    assert {c.agent_name for c in study.cells()} == set(study.agents)
+    own = scaling.get_study("smoke")
+    assert set(own.cells()) <= set(study.cells())  # the study's own cells are unchanged
+    point = study.points[0]
+    trials = [fake_trial(study, point.task_id, agent, s, [0.5, 1.0])
+              for agent in study.agents for s in study.seeds]
+    rows = scaling.result_rows(study, trials)
+    assert {r["agent"] for r in rows} == set(study.agents)
+    mine = [r for r in rows if r["agent"] in own.agents]  # compared as CSV: NaN != NaN
+    assert (scaling.to_csv(scaling.result_rows(own, trials), scaling.RESULT_COLUMNS)
+            == scaling.to_csv(mine, scaling.RESULT_COLUMNS))
+
+
+def test_an_unknown_extra_agent_is_a_one_line_error(capsys):
+    assert cli_main(["scaling", "--study", "smoke", "--agent", "nope"]) == 2
+    assert "unknown agent 'nope'" in capsys.readouterr().err
