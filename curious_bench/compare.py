@@ -19,7 +19,9 @@ which with few seeds can also mean too few seeds to tell. Read-only: neither sto
 from __future__ import annotations
 
 import dataclasses
+import pathlib
 import sqlite3
+import urllib.parse
 from collections import defaultdict
 
 import numpy as np
@@ -56,8 +58,11 @@ class Trial:
 
 def read(path: str, protocol: str | None) -> dict[str, Trial]:
     """The finished trials of a store, by trial id (opened read-only; any schema version)."""
-    try:
-        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    if not pathlib.Path(path).is_file():
+        raise UserError(f"no results store at {path}")
+    try:  # percent-encoded, as in store.py: '?', '#' or '%' in a name would end the URI path
+        con = sqlite3.connect(f"file:{urllib.parse.quote(str(pathlib.Path(path).absolute()))}"
+                              "?mode=ro", uri=True)
         old = con.execute("PRAGMA user_version").fetchone()[0] < 3
         columns = [OLD_COLUMNS.get(f, f) if old else f for f in FIELDS]
         query = ("SELECT t.trial_id, t.protocol, t.protocol_version, t.cell_id, t.task, "

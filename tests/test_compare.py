@@ -71,6 +71,9 @@ def test_a_small_difference_is_consistent_and_a_large_one_is_not(tmp_path, capsy
 
 def test_bad_inputs_are_one_line(tmp_path, capsys):
     assert cli.main(["compare", str(QUICK), str(tmp_path / "none.sqlite")]) == 2
+    assert f"no results store at {tmp_path / 'none.sqlite'}" in capsys.readouterr().err
+    (tmp_path / "not?a store.sqlite").write_text("text")  # '?' must not end the URI's path
+    assert cli.main(["compare", str(QUICK), str(tmp_path / "not?a store.sqlite")]) == 2
     assert "cannot read" in capsys.readouterr().err
     assert cli.main(["compare", str(QUICK), str(QUICK), "--margin", "0"]) == 2
     assert "--margin must be in (0, 1)" in capsys.readouterr().err
