@@ -168,7 +168,9 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
         task: only these task ids (default: the protocol's).
         agent: only these agents, registered ones of any kind (default: the protocol's: every
             registered agent, or the reference agents and plug-ins for quick (four), allocation
-            (the three that select modules) and develop (curious, muvfa-random, her-flat)).
+            (the three that select modules) and develop (curious, muvfa-random, her-flat),
+            muvfa-random for the learnability protocols, curious and muvfa-random for a
+            scaling-* study).
         seeds: explicit seeds (default: the protocol's).
         n_seeds: seeds 0..n-1 instead of the protocol's.
         store: the SQLite results store (created if missing; a foreign file is refused).
@@ -271,8 +273,9 @@ def learnability(store: tuple[str, ...], out: str | None = None, protocol_prefix
     print(text)
 
 
-def scaling(study: str = "reduced", store: str | None = None, out: str | None = None,
-            work_dir: str = DEFAULT_WORK_DIR, pool: Executor = ExecutorOptions()) -> None:
+def scaling(study: str = "reduced", agent: tuple[str, ...] = (), store: str | None = None,
+            out: str | None = None, work_dir: str = DEFAULT_WORK_DIR,
+            pool: Executor = ExecutorOptions()) -> None:
     """The scaling study: results and cost against the number of modules, in two series
     (Reach, or 4M's four modules for `full`, plus distractors; achievable modules from more
     cubes; `allocation` has the first only). Finished cells
@@ -282,6 +285,9 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
         study: smoke (stand-in task, tests/CI only), reduced (this CPU), allocation (time to
             0.9 against 1-16 modules at allocation's budget, 10 seeds, about 4 hours here) or
             full (paper budget).
+        agent: more agents beside the study's curious and muvfa-random (a plug-in of yours,
+            inverse-competence, ...): their cells run and their rows join the tables, marked
+            against muvfa-random; the study's own trials and pre-registered test are unchanged.
         store: the SQLite results store (default: OUT/records.sqlite).
         out: the output directory (default: leaderboard/scaling/<study>/).
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/ (on a cluster: a path
@@ -290,14 +296,16 @@ def scaling(study: str = "reduced", store: str | None = None, out: str | None = 
     """
     from curious_bench import scaling as scaling_study
 
-    spec = scaling_study.get_study(study)  # unknown study: one-line ValueError
+    spec = scaling_study.with_agents(scaling_study.get_study(study), agent)  # unknown: one line
     pool.check()
     out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
     _check_dir_writable(out_dir, "output directory")
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
     enable_compile_cache()
+    command = shlex.join(["curious-bench", "scaling", "--study", study]
+                         + (["--agent", *agent] if agent else []))
     paths = scaling_study.main(study, store, str(out_dir), work_dir, pool.build(),
-                               command=f"curious-bench scaling --study {study}")
+                               command=command, agents=agent)
     for path in paths:
         print(path)
 
@@ -364,7 +372,14 @@ def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str 
         rollout_seed: the PRNG seed of the rendered episode.
     """
     from curious_bench import render_policy
+    from curious_bench.tasks import render as video
 
+    suffix = pathlib.Path(out).suffix.lower()
+    if suffix not in (".gif", ".mp4"):  # checked before the checkpoint is restored and rolled out
+        raise CliError(f"--out {out}: the video must be a .gif or an .mp4, got {suffix or 'none'}")
+    if suffix == ".mp4" and not video.ffmpeg_available():
+        raise CliError("--out: an .mp4 needs an ffmpeg program (pip install imageio-ffmpeg, or "
+                       "apt-get install ffmpeg); a .gif needs only Pillow")
     _check_dir_writable(pathlib.Path(out).resolve().parent, "output directory")
     episode = render_policy.render_trial(store, work_dir, trial_id, module, out, rollout_seed)
     print(f"{out} ({len(episode.qpos)} frames; the episode "

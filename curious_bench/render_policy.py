@@ -23,13 +23,17 @@ from curious_bench.store import Store
 def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
     """(the trial's cell, the trial's seed) from the store."""
     with Store(store_path, create=False) as store:
-        rows = [m for m in store.trial_meta(status="finished") + store.trial_meta(status="running")
-                if m["trial_id"] == trial]
-        if not rows:
-            raise UserError(f"no trial {trial!r} in {store_path}")
-        meta = rows[0]
-        siblings = [m for m in store.trial_meta(status="finished") +
-                    store.trial_meta(status="running") if m["cell_id"] == meta["cell_id"]]
+        every = [m for status in ("finished", "running", "failed")
+                 for m in store.trial_meta(status=status)]
+    rows = [m for m in every if m["trial_id"] == trial]
+    if not rows:
+        raise UserError(f"no trial {trial!r} in {store_path}")
+    meta = rows[0]
+    if meta["status"] == "failed":
+        raise UserError(f"trial {trial!r} diverged at epoch {meta['failed_epoch']}: no policy "
+                        "to render")
+    # The cell's seeds, a diverged one included (the cell id hashes them all)
+    siblings = [m for m in every if m["cell_id"] == meta["cell_id"]]
     config = json.loads(meta["config_json"])
     budget = {k: v for k, v in config["train"].items() if k != "_type"}
     seeds = tuple(sorted(m["seed"] for m in siblings))
@@ -41,7 +45,8 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
                     learner_of(config))
     if cell_id(cell) != meta["cell_id"]:
         raise UserError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
-                         "registry changed since it ran)")
+                        "registry changed since it ran, or the cell was given its seeds in "
+                        "another order than ascending)")
     return cell, meta["seed"]
 
 

@@ -300,3 +300,10 @@ def test_a_benchmark_script_refuses_bad_input_in_one_line(benchmark_script, caps
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"benchmarks/{script}.py: error: ") and message in err
     assert len(err.splitlines()) == 1
+
+
+def test_render_refuses_an_unknown_video_kind_before_loading_anything(tmp_path, capsys):
+    # No store exists here: the suffix is checked first, in one line.
+    assert cli.main(["render", "--trial-id", "x", "--out", str(tmp_path / "clip.avi"),
+                     "--store", str(tmp_path / "none.sqlite")]) == 2
+    assert "the video must be a .gif or an .mp4, got .avi" in capsys.readouterr().err

@@ -52,3 +52,22 @@ def test_render_refuses_unknown_trials_and_modules(reach_run, tmp_path):
         render_policy.render_trial(store, work, "nope", 0, tmp_path / "x.gif")
     with pytest.raises(UserError, match=r"module must be in \[0, 1\), got 3"):
         render_policy.render_trial(store, work, result.trial_ids[0], 3, tmp_path / "x.gif")
+
+
+def test_a_seed_whose_sibling_diverged_is_still_found(reach_run, tmp_path):
+    # The cell id hashes every seed of the cell, a diverged one included.
+    import shutil
+    import sqlite3
+
+    store, work, result = reach_run
+    copy = tmp_path / "results.sqlite"
+    shutil.copy(store, copy)
+    con = sqlite3.connect(copy)
+    con.execute("UPDATE trials SET status = 'failed', failed_epoch = 3 WHERE trial_id = ?",
+                [result.trial_ids[0]])
+    con.commit()
+    con.close()
+    cell, seed = render_policy.cell_of_trial(copy, result.trial_ids[1])
+    assert cell.seeds == result.cell.seeds and seed == result.cell.seeds[1]
+    with pytest.raises(UserError, match="diverged at epoch 3: no policy to render"):
+        render_policy.cell_of_trial(copy, result.trial_ids[0])
