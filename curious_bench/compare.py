@@ -18,6 +18,7 @@ which with few seeds can also mean too few seeds to tell. Read-only: neither sto
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import pathlib
 import sqlite3
@@ -56,22 +57,25 @@ class Trial:
         return float(stats.auc(success, steps))
 
 
+def _finished_rows(con: sqlite3.Connection, protocol: str | None) -> list[tuple]:
+    old = con.execute("PRAGMA user_version").fetchone()[0] < 3
+    columns = [OLD_COLUMNS.get(f, f) if old else f for f in FIELDS]
+    query = ("SELECT t.trial_id, t.protocol, t.protocol_version, t.cell_id, t.task, "
+             f"t.agent, t.seed, e.epoch, {', '.join('e.' + c for c in columns)} FROM epochs e "
+             "JOIN trials t USING (trial_id) WHERE t.status = 'finished'")
+    return con.execute(query + (" AND t.protocol = ?" if protocol else ""),
+                       [protocol] if protocol else []).fetchall()
+
+
 def read(path: str, protocol: str | None) -> dict[str, Trial]:
     """The finished trials of a store, by trial id (opened read-only; any schema version)."""
     if not pathlib.Path(path).is_file():
         raise UserError(f"no results store at {path}")
-    try:  # percent-encoded, as in store.py: '?', '#' or '%' in a name would end the URI path
-        con = sqlite3.connect(f"file:{urllib.parse.quote(str(pathlib.Path(path).absolute()))}"
-                              "?mode=ro", uri=True)
-        old = con.execute("PRAGMA user_version").fetchone()[0] < 3
-        columns = [OLD_COLUMNS.get(f, f) if old else f for f in FIELDS]
-        query = ("SELECT t.trial_id, t.protocol, t.protocol_version, t.cell_id, t.task, "
-                 f"t.agent, t.seed, e.epoch, "
-                 f"{', '.join('e.' + c for c in columns)} FROM epochs e JOIN trials t "
-                 "USING (trial_id) WHERE t.status = 'finished'")
-        rows = con.execute(query + (" AND t.protocol = ?" if protocol else ""),
-                           [protocol] if protocol else []).fetchall()
-        con.close()
+    # Percent-encoded, as in store.py: '?', '#' or '%' in a name would end the URI path
+    uri = f"file:{urllib.parse.quote(str(pathlib.Path(path).absolute()))}?mode=ro"
+    try:
+        with contextlib.closing(sqlite3.connect(uri, uri=True)) as con:
+            rows = _finished_rows(con, protocol)
     except sqlite3.Error as e:
         raise UserError(f"cannot read {path} as a results store: {e}") from None
     trials: dict[str, Trial] = {}

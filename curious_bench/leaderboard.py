@@ -92,8 +92,9 @@ class Row:
     primary: str = ""
     primary_time: tuple[float, bool] = (math.nan, False)
     primary_p: tuple[float, float] = (math.nan, math.nan)
-    # On the tested row: whether both agents ran every seed the protocol declares (finished or
-    # diverged), so that the test is the pre-registered look and not one on part of the data.
+    # On the tested row: whether both agents have finished exactly the seeds the protocol
+    # declares (the rule of `scaling.primary_tests` too), so that the test is the pre-registered
+    # look and not one on part of the data, or on more.
     primary_complete: bool = False
 
 
@@ -201,14 +202,12 @@ def registered_primary(protocol: str, version: int) -> PrimaryMeasure | None:
     return registered.primary if registered.version == version else None
 
 
-def primary_against(rows: list[Row], groups: dict[Key, list[Trial]],
-                    failed_groups: dict[Key, list[Trial]] | None = None) -> None:
+def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
     """Each row's value of its protocol's primary measure, and the test on the agent's row,
-    with whether both agents have run all the protocol's seeds."""
-    failed_groups = failed_groups or {}
+    with whether both agents have finished exactly the protocol's seeds."""
 
-    def ran(key: Key) -> set[int]:
-        return {int(t.meta["seed"]) for t in groups.get(key, []) + failed_groups.get(key, [])}
+    def finished(key: Key) -> set[int]:
+        return {int(t.meta["seed"]) for t in groups.get(key, [])}
 
     for row in rows:
         key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
@@ -222,8 +221,8 @@ def primary_against(rows: list[Row], groups: dict[Key, list[Trial]],
             theirs = stats.seeds_time_to_competence(base, measure.modules, measure.threshold)
             row.primary_p = stats.time_pvalues(*mine, *theirs)
             declared = set(get_protocol(row.protocol).seeds)
-            row.primary_complete = (ran(key) >= declared
-                                    and ran(key._replace(agent=measure.baseline)) >= declared)
+            row.primary_complete = (finished(key) == declared
+                                    == finished(key._replace(agent=measure.baseline)))
 
 
 def primary_markdown(rows: list[Row]) -> list[str]:
@@ -236,16 +235,15 @@ def primary_markdown(rows: list[Row]) -> list[str]:
         base = next(r for r in rows if (r.protocol, r.version, r.budget, r.task, r.agent)
                     == (row.protocol, row.version, row.budget, row.task, measure.baseline))
         verdict = ("significant" if row.primary_p[0] < measure.alpha else "not significant")
+        verdict += f" at alpha = {measure.alpha}"
         if not row.primary_complete:
-            verdict = (f"not the pre-registered look, which needs all "
-                       f"{len(get_protocol(row.protocol).seeds)} of the protocol's seeds for "
-                       f"both agents")
+            verdict = (f"not the pre-registered look, which needs both agents to have finished "
+                       f"exactly the protocol's {len(get_protocol(row.protocol).seeds)} seeds")
         lines += [f"- {row.protocol} v{row.version}, {row.task}: **{measure.name}**, "
                   f"`{row.agent}` {stats.format_time(*row.primary_time)} vs `{base.agent}` "
                   f"{stats.format_time(*base.primary_time)} (median env steps over "
                   f"{row.seeds} vs {base.seeds} seeds); one-tailed exact Mann-Whitney p = "
-                  f"{row.primary_p[0]:.2g} that `{row.agent}` is earlier: {verdict} at alpha = "
-                  f"{measure.alpha}."]
+                  f"{row.primary_p[0]:.2g} that `{row.agent}` is earlier: {verdict}."]
     if lines:
         lines = ["## Pre-registered primary measures", "",
                  "Declared with the protocol before its first run, looked at once "
@@ -289,7 +287,7 @@ def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE,
     groups, failed_groups = group(trials), group(list(failed))
     rows = [summarize(k, v, failed_groups.get(k, [])) for k, v in sorted(groups.items())]
     mark_against(rows, groups, baseline)
-    primary_against(rows, groups, failed_groups)
+    primary_against(rows, groups)
     rows += [failed_row(k, v) for k, v in failed_groups.items() if k not in groups]
     rows.sort(key=lambda r: Key(r.protocol, r.version, r.budget, r.task, r.agent))
     return rows

@@ -37,9 +37,27 @@ def test_missing_plugin_module_is_a_clear_error(tmp_path):
 def test_plugin_module_in_the_working_directory_is_found(tmp_path):
     # As from the console script, whose sys.path starts at the venv's bin/ (-P: no cwd entry)
     (tmp_path / "my_plugin_agents.py").write_text(PLUGIN)
-    env = dict(os.environ, CURIOUS_BENCH_AGENT_MODULES="my_plugin_agents")
+    path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p not in ("", ".")]
+    env = dict(os.environ, CURIOUS_BENCH_AGENT_MODULES="my_plugin_agents",
+               PYTHONPATH=os.pathsep.join(path))  # nothing that names the working directory
     code = "from curious_bench.baselines import agents; print(agents.list_agents())"
     out = subprocess.run([sys.executable, "-P", "-c", code], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "'my-plugin-agent'" in out.stdout
+
+
+def test_an_entry_point_names_its_module_and_object(tmp_path):
+    # An installed package's entry point, "module:object" as packaging tools write them
+    (tmp_path / "my_plugin_agents.py").write_text(PLUGIN)
+    info = tmp_path / "my_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[curious_bench.agents]\nmine = my_plugin_agents:x\n")
+    path = os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")]))
+    env = {k: v for k, v in os.environ.items() if k != "CURIOUS_BENCH_AGENT_MODULES"}
+    code = "from curious_bench.baselines import agents; print(agents.list_agents())"
+    out = subprocess.run([sys.executable, "-c", code], env=dict(env, PYTHONPATH=path),
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "'my-plugin-agent'" in out.stdout

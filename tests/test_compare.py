@@ -72,9 +72,13 @@ def test_a_small_difference_is_consistent_and_a_large_one_is_not(tmp_path, capsy
 def test_bad_inputs_are_one_line(tmp_path, capsys):
     assert cli.main(["compare", str(QUICK), str(tmp_path / "none.sqlite")]) == 2
     assert f"no results store at {tmp_path / 'none.sqlite'}" in capsys.readouterr().err
-    (tmp_path / "not?a store.sqlite").write_text("text")  # '?' must not end the URI's path
-    assert cli.main(["compare", str(QUICK), str(tmp_path / "not?a store.sqlite")]) == 2
-    assert "cannot read" in capsys.readouterr().err
+    # '?', '#' and '%' in a name are part of the path, not the URI's query (which would open,
+    # or create, "a" read-write and lose mode=ro)
+    odd = tmp_path / "a?b#c%d.sqlite"
+    shutil.copy(QUICK, odd)
+    assert cli.main(["compare", str(QUICK), str(odd), "--bitwise"]) == 0
+    assert not (tmp_path / "a").exists()
+    capsys.readouterr()
     assert cli.main(["compare", str(QUICK), str(QUICK), "--margin", "0"]) == 2
     assert "--margin must be in (0, 1)" in capsys.readouterr().err
     assert cli.main(["compare", str(QUICK), str(QUICK), "--protocol", "nope"]) == 2

@@ -219,6 +219,8 @@ def test_a_pre_registered_primary_measure_known_answer(store, tmp_path, monkeypa
     # baseline's 0.5 then 0.6 never does (censored at 200): 5 vs 5 seeds fully separated.
     measure = proto.PrimaryMeasure(("reach", "push0"), 0.9, "curious", "muvfa-random")
     monkeypatch.setattr(lb, "registered_primary", lambda name, version: measure)
+    five = dataclasses.replace(proto.get_protocol("smoke"), seeds=tuple(range(5)))
+    monkeypatch.setattr(lb, "get_protocol", lambda name: five)  # as if smoke declared 5 seeds
     for seed in range(5):
         _trial(store, "curious", seed, 0.9, curve=[(0.9, 0.7), (1.0, 1.0)])
         _trial(store, "muvfa-random", seed, 0.6, curve=[(0.9, 0.1), (1.0, 0.2)])
@@ -250,8 +252,14 @@ def test_a_primary_test_on_part_of_the_seeds_is_not_the_registered_look(store, m
     (tested,) = [r for r in rows if r.agent == "curious"]
     assert np.isfinite(tested.primary_p[0]) and not tested.primary_complete
     md = "\n".join(lb.primary_markdown(rows))
-    assert "not the pre-registered look, which needs all 2 of the protocol's seeds" in md
-    assert "significant at alpha" not in md
+    assert ("not the pre-registered look, which needs both agents to have finished exactly "
+            "the protocol's 2 seeds." in md and "alpha" not in md)
+    # More seeds than declared (`--n-seeds 3` keeps the protocol's name) are not the look either
+    for seed in (1, 2):
+        _trial(store, "muvfa-random", seed, 0.6, curve=[(0.9, 0.1), (1.0, 0.2)])
+    _trial(store, "curious", 2, 0.9, curve=[(0.9, 0.7), (1.0, 1.0)])
+    (tested,) = [r for r in lb.build_rows(store.trials()) if r.agent == "curious"]
+    assert tested.seeds == 3 and not tested.primary_complete
 
 
 def test_rows_of_a_protocol_without_a_primary_measure_have_none(store):
