@@ -385,7 +385,8 @@ def _learned(rows: list[Row]) -> list[str]:
                    and not r.times[m, 0.5][1] for r in rows)]
 
 
-def _headline_cell(row: Row | None, learned: list[str]) -> list[str]:
+def _headline_cell(row: Row | None, learned: list[str], seeds: int) -> list[str]:
+    """An agent's cell; `seeds`: the count its task's label gives (a row with fewer says so)."""
     if row is None:
         return ["—"]
     if row.seeds == 0:
@@ -395,6 +396,8 @@ def _headline_cell(row: Row | None, learned: list[str]) -> list[str]:
     parts += [f"{m} to 0.5 / 0.9: {_time(row, m, 0.5)} / {_time(row, m, 0.9)}" for m in learned]
     if row.failed_epochs:
         parts.append(_seeds(row).split(" + ", 1)[1])
+    elif row.seeds != seeds:
+        parts.append(f"{row.seeds} seeds")
     return parts
 
 
@@ -426,7 +429,8 @@ def _headline(title: str, rows: list[Row]) -> Headline:
         first = max(by_agent.values(), key=lambda r: r.seeds)  # not an all-failed row
         label = task + ("" if learned else " (no module reached 0.5)")
         matrix.append((f"{label}, {first.seeds} seeds, {first.env_steps} env steps/seed",
-                       [_headline_cell(by_agent.get(a), learned) for a in agents]))
+                       [_headline_cell(by_agent.get(a), learned, first.seeds)
+                        for a in agents]))
     return Headline(title, agents, matrix)
 
 

@@ -309,3 +309,14 @@ def test_developmental_order_counts_each_seeds_order(store, tmp_path):
     md = paths["md"].read_text()
     assert "## Developmental order" in md and "_development.png" in md
     assert (tmp_path / "board" / "figures").glob("*_development.png")
+
+
+def test_a_headline_cell_with_fewer_seeds_than_its_task_label_says_how_many(store):
+    for seed in range(3):
+        _trial(store, "curious", seed, 0.5)
+    for seed in range(2):
+        _trial(store, "muvfa-random", seed, 0.5)
+    (headline,) = lb.headlines(lb.build_rows(store.trials()))
+    ((label, (mine, theirs)),) = headline.rows
+    assert "3 seeds" in label and headline.agents == ["curious", "muvfa-random"]
+    assert theirs[-1] == "2 seeds" and not any("seeds" in part for part in mine)
