@@ -378,8 +378,7 @@ def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str 
     if suffix not in (".gif", ".mp4"):  # checked before the checkpoint is restored and rolled out
         raise CliError(f"--out {out}: the video must be a .gif or an .mp4, got {suffix or 'none'}")
     if suffix == ".mp4" and not video.ffmpeg_available():
-        raise CliError("--out: an .mp4 needs an ffmpeg program (pip install imageio-ffmpeg, or "
-                       "apt-get install ffmpeg); a .gif needs only Pillow")
+        raise CliError(f"--out: an .mp4 {video.FFMPEG_MISSING}")
     _check_dir_writable(pathlib.Path(out).resolve().parent, "output directory")
     episode = render_policy.render_trial(store, work_dir, trial_id, module, out, rollout_seed)
     print(f"{out} ({len(episode.qpos)} frames; the episode "

@@ -22,7 +22,6 @@ import contextlib
 import dataclasses
 import pathlib
 import sqlite3
-import urllib.parse
 from collections import defaultdict
 
 import numpy as np
@@ -30,7 +29,7 @@ from scipy import stats as sps
 
 from curious_bench import stats
 from curious_bench.core.errors import UserError
-from curious_bench.store import OLD_COLUMNS  # schemas 1-2's column names
+from curious_bench.store import OLD_COLUMNS, read_only_uri  # OLD_COLUMNS: schemas 1-2's names
 
 FIELDS = ("env_steps", "eval_success_mean", "eval_success_json", "competence_json", "lp_json",
           "selector_probs_json", "metrics_json")
@@ -71,10 +70,8 @@ def read(path: str, protocol: str | None) -> dict[str, Trial]:
     """The finished trials of a store, by trial id (opened read-only; any schema version)."""
     if not pathlib.Path(path).is_file():
         raise UserError(f"no results store at {path}")
-    # Percent-encoded, as in store.py: '?', '#' or '%' in a name would end the URI path
-    uri = f"file:{urllib.parse.quote(str(pathlib.Path(path).absolute()))}?mode=ro"
     try:
-        with contextlib.closing(sqlite3.connect(uri, uri=True)) as con:
+        with contextlib.closing(sqlite3.connect(read_only_uri(path), uri=True)) as con:
             rows = _finished_rows(con, protocol)
     except sqlite3.Error as e:
         raise UserError(f"cannot read {path} as a results store: {e}") from None

@@ -83,16 +83,20 @@ class StoreError(UserError):
     """The file is not a curious_bench results store (or cannot be used as one)."""
 
 
+def read_only_uri(path) -> str:
+    """An SQLite URI that opens `path` read-only. Percent-encoded: '?', '#' or '%' in a file
+    name would otherwise end the URI path (and open, or even create, some other file
+    read-write)."""
+    return f"file:{urllib.parse.quote(str(pathlib.Path(path).absolute()))}?mode=ro"
+
+
 def _check_existing(path: pathlib.Path) -> int:
     """Refuse anything that is not ours without writing to it."""
     with open(path, "rb") as f:
         head = f.read(len(_SQLITE_MAGIC))
     if head != _SQLITE_MAGIC:
         raise StoreError(f"{path} is not a curious_bench results store (not an SQLite file)")
-    # Percent-encode the path: '?', '#' or '%' in a file name would otherwise end the URI path
-    # (and open, or even create, some other file read-write).
-    uri = f"file:{urllib.parse.quote(str(path.absolute()))}?mode=ro"
-    con = sqlite3.connect(uri, uri=True)
+    con = sqlite3.connect(read_only_uri(path), uri=True)
     try:
         app_id = con.execute("PRAGMA application_id").fetchone()[0]
         version = con.execute("PRAGMA user_version").fetchone()[0]

@@ -227,6 +227,10 @@ def render_frames(env, states_or_qpos: Any, *, distractors=None, goals=None, mod
             renderer.close()
 
 
+FFMPEG_MISSING = ("needs an ffmpeg program (pip install imageio-ffmpeg, or apt-get install "
+                  "ffmpeg); save a .gif instead, which needs only Pillow")
+
+
 def ffmpeg_available() -> bool:
     """Whether imageio-ffmpeg finds an ffmpeg program: $IMAGEIO_FFMPEG_EXE, the static binary
     its wheel ships (a dependency, so a pip install alone can write MP4s), or one on PATH."""
@@ -254,9 +258,7 @@ def save_video(frames: Sequence[np.ndarray], path, fps: float = 25) -> pathlib.P
                        duration=max(int(round(1000 / fps)), 10))
     else:
         if not ffmpeg_available():
-            raise RuntimeError(f"writing {path.suffix} needs an ffmpeg program (pip install "
-                               "imageio-ffmpeg, or apt-get install ffmpeg); save a .gif "
-                               "instead, which needs only Pillow")
+            raise RuntimeError(f"writing {path.suffix} {FFMPEG_MISSING}")
         import imageio_ffmpeg
 
         height, width = frames[0].shape[:2]
