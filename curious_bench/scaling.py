@@ -320,8 +320,10 @@ COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps", "s
 
 
 def _fmt(value) -> str:
+    # Full precision, as the leaderboard's CSV: a rounded p (0.0036 -> 0.004) or alpha
+    # (0.0025 -> 0.003) would misstate the test.
     if isinstance(value, float):
-        return "nan" if not np.isfinite(value) else f"{value:.3f}"
+        return "nan" if not np.isfinite(value) else repr(float(value))
     return str(value)
 
 
@@ -374,7 +376,7 @@ def cost_markdown(rows: list[dict]) -> str:
         [r["series"], r["n_modules"], f"`{r['task']}`", r["agent"], r["seeds"], r["env_steps"],
          f"{r['sample_updates']:.3g}", f"{r['env_steps_per_s']:.0f}", f"{r['compile_s']:.1f}",
          f"{r['wall_s']:.1f}",
-         _fmt(r["peak_memory_mib"]), r["device"]] for r in rows))) + "\n"
+         f"{r['peak_memory_mib']:.0f}", r["device"]] for r in rows))) + "\n"
     note = ("\nenv steps/s: training env steps of all the cell's seeds (vmapped in one program) "
             "per second of wall time from the first to the last epoch (compilation excluded; "
             "learner updates, evaluation and checkpoints included). Compile s: this call's "

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import pathlib
+import textwrap
 
 import matplotlib
 
@@ -127,9 +128,11 @@ def results_figure(study, rows: list[dict], path: pathlib.Path) -> pathlib.Path:
             ax.grid(alpha=0.3, which="both")
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=7)
-    fig.suptitle(f"scaling study {study.study}: medians, quartile bars over seeds, hollow: "
-                 f"censored (a bound);\n▲/▼ vs {study.baseline} (one-tailed Mann-Whitney, "
-                 "α = 0.01 each way)", fontsize=10, y=0.998)
+    # Wrapped to the figure's width: a one-series figure is too narrow for one long line.
+    title = (f"scaling study {study.study}: medians, quartile bars over seeds, hollow: "
+             f"censored (a bound); ▲/▼ vs {study.baseline} (one-tailed Mann-Whitney, "
+             "α = 0.01 each way)")
+    fig.suptitle(textwrap.fill(title, width=55 * len(series)), fontsize=10, y=0.998)
     return save_figure(fig, path)
 
 

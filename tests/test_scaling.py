@@ -297,3 +297,15 @@ def test_a_study_with_another_agent_runs_its_cells_and_ranks_it_beside_its_own()
 def test_an_unknown_extra_agent_is_a_one_line_error(capsys):
     assert cli_main(["scaling", "--study", "smoke", "--agent", "nope"]) == 2
     assert "unknown agent 'nope'" in capsys.readouterr().err
+
+
+def test_csv_keeps_p_values_and_alpha_at_full_precision():
+    # The smallest exact p of 10 vs 10 seeds and the Bonferroni alpha over 4 points: rounded to
+    # 3 decimals they read 0.000 and 0.003, and p = 0.0036 would read as 0.004.
+    p_min, alpha, p = 1 / 184_756, 0.01 / 4, 0.0035506289376258417
+    rows = [dict(n_modules=16, p_earlier=np.float64(p_min), alpha=alpha, median=np.nan),
+            dict(n_modules=8, p_earlier=p, alpha=alpha, median=160000.0)]
+    lines = scaling.to_csv(rows, ("n_modules", "p_earlier", "alpha", "median")).splitlines()
+    assert [[float(v) for v in line.split(",")][1:3] for line in lines[1:]] == [[p_min, alpha],
+                                                                                 [p, alpha]]
+    assert lines[1].endswith(",nan") and lines[2].endswith(",160000.0")
