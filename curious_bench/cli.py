@@ -283,7 +283,7 @@ def scaling(study: str = "reduced", agent: tuple[str, ...] = (), store: str | No
 
     Args:
         study: smoke (stand-in task, tests/CI only), reduced (this CPU), allocation (time to
-            0.9 against 1-16 modules at allocation's budget, 10 seeds, about 4 hours here) or
+            0.9 against 1-16 modules at allocation's budget, 10 seeds, 4-8 hours on 2 cores) or
             full (paper budget).
         agent: more agents beside the study's curious and muvfa-random (a plug-in of yours,
             inverse-competence, ...): their cells run and their rows join the tables, marked
