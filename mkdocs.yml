@@ -20,6 +20,8 @@ nav:
       - "develop leaderboard": leaderboard/develop/leaderboard.md
       - "Scaling study (reduced): results": leaderboard/scaling/reduced/results.md
       - "Scaling study (reduced): cost": leaderboard/scaling/reduced/cost.md
+      - "Scaling study (allocation): results": leaderboard/scaling/allocation/results.md
+      - "Scaling study (allocation): cost": leaderboard/scaling/allocation/cost.md
       - "Learnability (one module alone)": leaderboard/learnability/README.md
       - "Legacy learnability records": leaderboard/legacy/learnability/leaderboard.md
   - Fidelity: fidelity.md
