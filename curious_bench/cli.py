@@ -301,6 +301,8 @@ def scaling(study: str = "reduced", agent: tuple[str, ...] = (), store: str | No
     out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
     _check_dir_writable(out_dir, "output directory")
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
+    if store is not None:  # as `run --store`: its folder is made, or a one-line error
+        _check_dir_writable(pathlib.Path(store).parent, "the store's directory")
     enable_compile_cache()
     command = shlex.join(["curious-bench", "scaling", "--study", study]
                          + (["--agent", *agent] if agent else []))

@@ -309,3 +309,18 @@ def test_csv_keeps_p_values_and_alpha_at_full_precision():
     assert [[float(v) for v in line.split(",")][1:3] for line in lines[1:]] == [[p_min, alpha],
                                                                                  [p, alpha]]
     assert lines[1].endswith(",nan") and lines[2].endswith(",160000.0")
+
+
+def test_store_folder_is_made_as_by_run_or_a_one_line_error(tmp_path, monkeypatch, capsys):
+    seen = []
+    monkeypatch.setattr(scaling, "main", lambda study, store, *a, **k: seen.append(store) or [])
+    dirs = ["--out", str(tmp_path / "out"), "--work-dir", str(tmp_path / "w")]
+    store = tmp_path / "new" / "deeper" / "records.sqlite"
+    assert cli_main(["scaling", "--study", "smoke", "--store", str(store), *dirs]) == 0
+    assert store.parent.is_dir() and seen == [str(store)]
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    assert cli_main(["scaling", "--study", "smoke", "--store", str(blocker / "records.sqlite"),
+                     *dirs]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write to the store's directory" in err and len(err.strip().splitlines()) == 1
