@@ -319,7 +319,8 @@ def _studies() -> list[Protocol]:
         # in N with a bootstrap CI, the ratio of medians, final success and AUC.
         scaling_study("allocation", 1, "Reach + 0/1/3/7/15 distractors (1-16 modules) at "
                       "allocation's budget in 40 short epochs, 10 seeds: time to 0.9 against N, "
-                      "7.8 hours measured on 2-core AMD EPYCs (sized at 4-4.5 hours on a faster Xeon)",
+                      "7.8 hours measured on 2-core AMD EPYCs (sized at 4-4.5 hours on a "
+                      "faster Xeon)",
                       tuple(distractor_point(d, "1A") for d in (0, 1, 3, 7, 15)),
                       COMPARED, tuple(range(10)), BUDGETS["scaling-allocation"],
                       primary=PrimaryMeasure(("reach",), 0.9, "curious", DEFAULT_BASELINE)),
