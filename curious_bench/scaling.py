@@ -319,16 +319,10 @@ COST_COLUMNS = ("series", "n_modules", "task", "agent", "seeds", "env_steps", "s
                 "env_steps_per_s", "compile_s", "wall_s", "peak_memory_mib", "device")
 
 
-def _fmt(value) -> str:
-    # Full precision, as the leaderboard's CSV: a rounded p (0.0036 -> 0.004) or alpha
-    # (0.0025 -> 0.003) would misstate the test.
-    if isinstance(value, float):
-        return "nan" if not np.isfinite(value) else repr(float(value))
-    return str(value)
-
-
 def to_csv(rows: list[dict], columns: tuple[str, ...]) -> str:
-    return csv_text(columns, ([_fmt(r[k]) for k in columns] for r in rows))
+    # Raw values, as the leaderboard's CSV: the csv writer keeps floats at full precision (a p
+    # rounded from 0.0036 to 0.004, or alpha from 0.0025 to 0.003, would misstate the test).
+    return csv_text(columns, ([r[k] for k in columns] for r in rows))
 
 
 def _seeds(row: dict) -> str:
