@@ -238,10 +238,12 @@ class Protocol:
 
     def vmapped(self, seeds: tuple[int, ...]) -> list[tuple[int, ...]]:
         """`seeds` as the cells that vmap them: one per seed group that has any of them, in the
-        groups' order, each keeping the given order of its seeds (a cell's id hashes its seeds
-        in order, so a reordered group is another cell, with the same trials)."""
-        groups = [tuple(s for s in seeds if s in g) for g in self.seed_groups]
-        rest = tuple(s for s in seeds if not any(s in g for g in self.seed_groups))
+        groups' order, each with its seeds ascending. A cell's id hashes its seeds in order, so
+        sorting them makes `--seeds 3 1` and `--seeds 1 3` one cell (one checkpoint), and lets
+        the store's seeds rebuild any cell (render)."""
+        ordered = sorted(seeds)
+        groups = [tuple(s for s in ordered if s in g) for g in self.seed_groups]
+        rest = tuple(s for s in ordered if not any(s in g for g in self.seed_groups))
         return [g for g in (*groups, rest) if g] or [()]  # no seeds: CellSpec says so
 
 

@@ -45,8 +45,8 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
                     learner_of(config))
     if cell_id(cell) != meta["cell_id"]:
         raise UserError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
-                        "registry changed since it ran, or the cell was given its seeds in "
-                        "another order than ascending)")
+                        "registry changed since it ran, or it ran before cells sorted their "
+                        "seeds)")
     return cell, meta["seed"]
 
 

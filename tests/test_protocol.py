@@ -277,9 +277,11 @@ def test_a_protocols_seed_groups_are_the_cells_its_committed_records_were_made_i
     allocation = proto.get_protocol("allocation")
     assert [c.seeds for c in allocation.cells(agents=("curious",))] == [(0, 1, 2, 3, 4),
                                                                          (5, 6, 7, 8, 9)]
-    # Given seeds are split by the groups, in the given order; ungrouped ones form one cell.
+    # Given seeds are split by the groups, each ascending; ungrouped ones form one cell.
     assert [c.seeds for c in allocation.cells(agents=("curious",), seeds=(7, 1, 12, 0, 11))] == \
-        [(1, 0), (7,), (12, 11)]
+        [(0, 1), (7,), (11, 12)]
+    assert [proto.cell_id(c) for c in allocation.cells(seeds=(3, 1))] == \
+        [proto.cell_id(c) for c in allocation.cells(seeds=(1, 3))]
     with pytest.raises(UserError, match="at least one seed"):
         allocation.cells(seeds=())
     with pytest.raises(UserError, match="span 2 of protocol 'allocation'"):
