@@ -142,6 +142,15 @@ def competence_times(trials: list[Trial], threshold: float) -> dict[str, stats.C
             for m in np.flatnonzero(first.achievable)}
 
 
+def devices(trials: list[Trial]) -> str:
+    """The device a row's trials ran on, or each device with its number of seeds where they
+    differ (seeds run on other CPU kinds are the same trials with other floats)."""
+    counts = Counter(t.meta["device"] or "" for t in trials)
+    if len(counts) == 1:
+        return next(iter(counts))
+    return "; ".join(f"{device} ({n} seeds)" for device, n in counts.items())
+
+
 def summarize(key: Key, trials: list[Trial], failed: list[Trial] = ()) -> Row:
     """The row of a group's finished trials; its `failed` (diverged) seeds count in its cost."""
     finals, aucs = [_final(t) for t in trials], [_auc(t) for t in trials]
@@ -161,7 +170,7 @@ def summarize(key: Key, trials: list[Trial], failed: list[Trial] = ()) -> Row:
                final_iqm_ci=stats.iqm_ci(finals), auc=float(np.mean(aucs)),
                auc_ci=float(stats.seed_ci(aucs)[1]), modules=modules,
                env_steps=int(first.meta["env_steps"] or 0),
-               wall_time=cells_wall_time([*trials, *failed]), device=first.meta["device"] or "",
+               wall_time=cells_wall_time([*trials, *failed]), device=devices([*trials, *failed]),
                failed_epochs=diverged_epochs(failed))
 
 
@@ -276,7 +285,7 @@ def failed_row(key: Key, failed: list[Trial]) -> Row:
     return Row(*key, seeds=0, final=nan, final_ci=nan, final_iqm=nan, final_iqm_ci=(nan, nan),
                auc=nan, auc_ci=nan, modules={}, env_steps=0,
                wall_time=cells_wall_time(failed),
-               device=failed[0].meta["device"] or "", final_mark=FAILED, auc_mark=FAILED,
+               device=devices(failed), final_mark=FAILED, auc_mark=FAILED,
                failed_epochs=diverged_epochs(failed))
 
 

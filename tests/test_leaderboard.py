@@ -19,7 +19,8 @@ OTHER_BUDGET = dataclasses.replace(BUDGET, n_epochs=3)
 
 
 def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUDGET,
-           modules=(0.5, 0.5), tag="", curve=None, cell="c", wall=10.0, probs=None):
+           modules=(0.5, 0.5), tag="", curve=None, cell="c", wall=10.0, probs=None,
+           device="1 x cpu:cpu"):
     """One finished trial whose last epoch has achievable success `final`; `curve`: optional
     per-epoch (reach, push0) success, one pair per epoch (default: `modules` every epoch);
     `probs`: optional per-epoch selection probabilities (reach, push0, distract0)."""
@@ -31,7 +32,8 @@ def _trial(store, agent, seed, final, *, protocol="smoke", version=1, budget=BUD
                  task="PointPush-Standin-v1", agent=agent, seed=seed,
                  config_json=json.dumps(config), n_epochs=n,
                  module_names_json='["reach", "push0", "distract0"]',
-                 achievable_json="[true, true, false]", env_steps=100 * n, wall_time=wall)
+                 achievable_json="[true, true, false]", env_steps=100 * n, wall_time=wall,
+                 device=device)
     epochs = [dict(trial_id=tid, epoch=e + 1, env_steps=100 * (e + 1), wall_time=5.0 * (e + 1),
                    eval_success_mean=final * (e + 1) / n,
                    eval_success_json=to_json([*curve[e], np.nan]), metrics_json="{}",
@@ -102,6 +104,16 @@ def test_a_rows_wall_time_is_its_cells_summed_once_each(store):
                                                 "wall_time": 7.0, "failed_epoch": 2})
     (row,) = lb.build_rows(store.trials(), failed=[diverged])
     assert row.wall_time == 147.0 and row.failed_epochs == (2,)
+
+
+def test_a_row_names_every_device_its_seeds_ran_on(store):
+    """A row whose seeds ran on two machines says so, with the seeds of each."""
+    for seed in range(5):
+        _trial(store, "curious", seed, 0.5, device="cpu A" if seed < 3 else "cpu B")
+        _trial(store, "muvfa-random", seed, 0.5, device="cpu A")
+    rows = {r.agent: r for r in lb.build_rows(store.trials())}
+    assert rows["curious"].device == "cpu A (3 seeds); cpu B (2 seeds)"
+    assert rows["muvfa-random"].device == "cpu A"
 
 
 def test_enough_seeds_get_a_mark(store):
