@@ -145,10 +145,11 @@ def competence_times(trials: list[Trial], threshold: float) -> dict[str, stats.C
 def devices(trials: list[Trial]) -> str:
     """The device a row's trials ran on, or each device with its number of seeds where they
     differ (seeds run on other CPU kinds are the same trials with other floats)."""
-    counts = Counter(t.meta["device"] or "" for t in trials)
+    counts = Counter(t.meta["device"] or "unknown device" for t in trials)
     if len(counts) == 1:
         return next(iter(counts))
-    return "; ".join(f"{device} ({n} seeds)" for device, n in counts.items())
+    return "; ".join(f"{device} ({n} seed{'s' if n > 1 else ''})"
+                     for device, n in counts.items())
 
 
 def summarize(key: Key, trials: list[Trial], failed: list[Trial] = ()) -> Row:

@@ -114,6 +114,10 @@ def test_a_row_names_every_device_its_seeds_ran_on(store):
     rows = {r.agent: r for r in lb.build_rows(store.trials())}
     assert rows["curious"].device == "cpu A (3 seeds); cpu B (2 seeds)"
     assert rows["muvfa-random"].device == "cpu A"
+    _trial(store, "her-flat", 0, 0.5, device="cpu A")
+    _trial(store, "her-flat", 1, 0.5, device=None)  # a store row without a device
+    (row,) = [r for r in lb.build_rows(store.trials()) if r.agent == "her-flat"]
+    assert row.device == "cpu A (1 seed); unknown device (1 seed)"
 
 
 def test_enough_seeds_get_a_mark(store):
