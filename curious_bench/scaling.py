@@ -292,7 +292,7 @@ def cost_rows(study: Protocol, trials: list[Trial]) -> list[dict]:
                              compile_s=float(sum(m["compile_time"] for m in metas)),
                              wall_s=float(sum(m["wall_time"] for m in metas)),
                              peak_memory_mib=max(memory) / 2**20 if memory else float("nan"),
-                             device=metas[0]["device"]))
+                             device=leaderboard.devices(point)))
     return rows
 
 

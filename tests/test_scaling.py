@@ -86,6 +86,11 @@ def test_tables_give_means_cis_marks_and_cost():
     (split, *_) = scaling.cost_rows(study, trials)
     assert split["wall_s"] == 20.0 and split["compile_s"] == 8.0 and split["seeds"] == 6
     assert split["env_steps_per_s"] == pytest.approx(2 * 1000 * 3 / 4.0)
+    assert split["device"] == "1 x cpu:cpu"
+    for t in trials[:3]:  # the first half on another machine: the row names both
+        t.meta["device"] = "cpu B"
+    (split, *_) = scaling.cost_rows(study, trials)
+    assert split["device"] == "cpu B (3 seeds); 1 x cpu:cpu (3 seeds)"
     md = scaling.results_markdown(study, rows)
     assert "▲" in md and point.task_id in md
     assert scaling.to_csv(rows, scaling.RESULT_COLUMNS).count("\n") == 1 + len(rows)
