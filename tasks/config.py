@@ -7,7 +7,7 @@ import dataclasses
 from curious_bench.core.identity import added_field
 
 from . import modules as mod
-from . import scene
+from . import physics, scene
 
 MAX_CUBES = 3
 MAX_DISTRACTORS = 24  # slots on the distractor lattice (see distractors.py)
@@ -40,6 +40,9 @@ class TaskConfig:
     grip_from_qpos: bool = added_field(False)
     # Cube linear velocity relative to the gripper's, as Fetch and the original; off: absolute.
     relative_cube_velocity: bool = added_field(False)
+    # The physics engine (`tasks.physics.BACKENDS`): MJX, or MuJoCo's C engine. The same task
+    # on either, but not the same floats, so it is part of a trial's identity.
+    backend: str = added_field("mjx")
 
     def __post_init__(self):
         if not 1 <= self.n_cubes <= MAX_CUBES:
@@ -58,6 +61,9 @@ class TaskConfig:
         if not low <= self.gripper_start_height <= high:
             raise ValueError(f"gripper_start_height must be in [{low:.3f}, {high:.3f}] m, "
                              f"got {self.gripper_start_height}")
+        if self.backend not in physics.BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(physics.BACKENDS)}, "
+                             f"got {self.backend!r}")
         if self.distractor_sigma < 0:
             raise ValueError(f"distractor_sigma must be >= 0, got {self.distractor_sigma}")
         object.__setattr__(self, "modules", tuple(mod.normalise(m) for m in self.modules))

@@ -1,7 +1,7 @@
 """The Modular Goal Fetch Arm: a `base.ModularEnv` (brax's `Env` / `State` interface) whose
-physics is MuJoCo MJX, stepped directly (`mjx.forward` at reset, `n_substeps` x `mjx.step` per
-control step), as brax's MJX pipeline did, without its deprecated System / PipelineEnv path.
-`state.pipeline_state` is the `mjx.Data`.
+physics is MuJoCo's, on the backend its config names (`tasks.physics`: MJX, or the C engine
+through `mujoco.batch`). `state.pipeline_state` is the physics state (the `mjx.Data` on MJX, a
+`physics.CState` on C); either has `qpos`, `qvel` and `site_xpos`.
 
 `state.info` carries what a multi-goal agent needs, all as arrays:
   module      () int32    the active module id
@@ -25,9 +25,8 @@ import mujoco
 import numpy as np
 from brax import math as brax_math
 from brax.envs.base import State
-from mujoco import mjx
 
-from . import base, contract, distractors, linalg, scene
+from . import base, contract, distractors, physics, scene
 from . import modules as mod
 from .config import TaskConfig
 
@@ -41,7 +40,6 @@ class ModularFetchArm(base.ModularEnv):
     """A gripper, `n_cubes` cubes in reach, `n_distractors` virtual distractors, N modules."""
 
     renderable = True  # tasks.render draws its MuJoCo scene
-    backend_name = "mjx"
 
     def __init__(self, config: TaskConfig):
         super().__init__(config, config.n_cubes)
@@ -49,11 +47,13 @@ class ModularFetchArm(base.ModularEnv):
             scene.build_mjcf(config.n_cubes, config.physics, cube_mass=config.cube_mass))
         # The model as brax's MJX System held it, so that the records made through brax are
         # reproduced bitwise: brax's loader set the range of every unlimited joint to
-        # (-inf, inf) in the MjModel, and every array of the model became a jax array.
+        # (-inf, inf) in the MjModel (and every array of the model became a jax array).
         m = self.mj_model
         m.jnt_range[m.jnt_limited != 1, :] = np.array([-np.inf, np.inf])
-        self.sys = jax.tree.map(jnp.asarray, mjx.put_model(m))
+        self.backend_name = config.backend
         self.n_substeps = config.physics.n_substeps
+        self.physics = physics.make(config.backend, m, self.n_substeps)
+        self._timestep = jnp.asarray(m.opt.timestep, jnp.float32)
         self._grip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grip")
         self._cube_qpos = [int(m.jnt_qposadr[m.joint(f"cube{i}").id])
                            for i in range(config.n_cubes)]
@@ -68,7 +68,7 @@ class ModularFetchArm(base.ModularEnv):
     @property
     def dt(self) -> jax.Array:
         """Seconds per control step (float32, as brax's PipelineEnv computed it)."""
-        return self.sys.opt.timestep * self.n_substeps
+        return self._timestep * self.n_substeps
 
     def reset(self, rng: jax.Array, module: jax.Array | None = None) -> State:
         """A fresh episode: new cube and distractor positions, new goals, and a module.
@@ -84,8 +84,7 @@ class ModularFetchArm(base.ModularEnv):
             a = self._cube_qpos[i]
             q = q.at[a:a + 7].set(jnp.concatenate(
                 [xy, jnp.array([scene.CUBE_REST_Z, 1.0, 0.0, 0.0, 0.0])]))
-        with linalg.small_cholesky():
-            ps = self._physics_init(q)
+        ps = self.physics.init(q)
         dis = distractors.init(keys.distractors, self.config.n_distractors)
         entities = self._entities(ps, dis)
         goals = mod.sample_goals(keys.goals, self.modules)
@@ -102,26 +101,13 @@ class ModularFetchArm(base.ModularEnv):
                           self._ctrl_low, self._ctrl_high)
         finger = 0.5 * scene.FINGER_OPEN * (1.0 + action[3])
         ctrl = jnp.concatenate([target, jnp.stack([finger, finger])])
-        with linalg.small_cholesky():
-            ps = self._physics_step(ps, ctrl)
+        ps = self.physics.step(ps, ctrl)
         rng, dis = contract.walk_distractors(state.info, self.config.distractor_sigma)
         info = contract.advance_info(self.modules, state.info, self._entities(ps, dis), dis, rng,
                                      self.config.episode_length)
         return self.make_state(ps, self._obs(ps, dis), info)
 
     # ---- internals -----------------------------------------------------------------------------
-
-    def _physics_init(self, qpos: jax.Array) -> mjx.Data:
-        """The MJX data at `qpos`, at rest, with its kinematics and contacts computed."""
-        data = mjx.make_data(self.sys).replace(qpos=qpos, qvel=jnp.zeros(self.sys.nv))
-        return mjx.forward(self.sys, data)
-
-    def _physics_step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
-        """One control step: `n_substeps` MJX steps under the same control."""
-        def substep(data, _):
-            return mjx.step(self.sys, data.replace(ctrl=ctrl)), None
-
-        return jax.lax.scan(substep, data, (), self.n_substeps)[0]
 
     def sensor_offset(self, module: int, offset) -> np.ndarray:
         """(obs_size,) vector that, added to an observation, shifts the perceived position of

@@ -3,13 +3,16 @@ what a task means (modules, physics, reward) and you add a new version, never ed
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable
 
+from curious_bench.core.errors import UserError
 from curious_bench.core.registry import lookup
 
 from .config import TaskConfig, achievable_task, paper_task, push_task, single_module_task
 from .fetch_arm import ModularFetchArm
 from .modules import Kind, Module
+from .physics import BACKENDS
 from .scene import PHYSICS_V1, PHYSICS_V2
 from .standin import PointPushStandin, StandinConfig
 
@@ -84,14 +87,31 @@ def list_tasks() -> list[str]:
     return list(TASKS)
 
 
-def task_config(task_id: str) -> TaskConfig | StandinConfig:
-    """The config a registered id names (a `UserError` listing the known ids otherwise)."""
-    return lookup("task", task_id, TASKS)()
+def task_config(task_id: str, backend: str | None = None) -> TaskConfig | StandinConfig:
+    """The config a registered id names (a `UserError` listing the known ids otherwise), on
+    physics `backend` (None: the id's own, MJX for the Fetch ids)."""
+    return with_backend(lookup("task", task_id, TASKS)(), backend)
 
 
-def make(task_id: str | TaskConfig | StandinConfig) -> ModularFetchArm | PointPushStandin:
-    """An env from a registered id, or from an explicit TaskConfig / StandinConfig."""
-    config = task_id if isinstance(task_id, (TaskConfig, StandinConfig)) else task_config(task_id)
+def with_backend(config: TaskConfig | StandinConfig, backend: str | None):
+    """`config` on physics `backend` (None: unchanged); a `UserError` for an unknown backend or
+    for a task without MuJoCo physics (the stand-in)."""
+    if backend is None or backend == getattr(config, "backend", None):
+        return config
+    if backend not in BACKENDS:
+        raise UserError(f"unknown physics backend {backend!r}; known: {', '.join(BACKENDS)}")
+    if isinstance(config, StandinConfig):
+        raise UserError(f"the pure-JAX stand-in has no MuJoCo physics: backend {backend!r} "
+                        "applies to the ModularFetch tasks only")
+    return dataclasses.replace(config, backend=backend)
+
+
+def make(task_id: str | TaskConfig | StandinConfig,
+         backend: str | None = None) -> ModularFetchArm | PointPushStandin:
+    """An env from a registered id, or from an explicit TaskConfig / StandinConfig, on physics
+    `backend` (`tasks.physics.BACKENDS`; None: the config's own)."""
+    config = (with_backend(task_id, backend) if isinstance(task_id, (TaskConfig, StandinConfig))
+              else task_config(task_id, backend))
     if isinstance(config, StandinConfig):
         return PointPushStandin(config)
     return ModularFetchArm(config)
