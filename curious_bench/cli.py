@@ -17,13 +17,14 @@ import re
 import shlex
 import signal
 import sys
-import threading
 import typing
 from typing import Annotated, Callable, Literal
 
 import tyro
 
+from curious_bench import interrupts
 from curious_bench.core.errors import UserError
+from curious_bench.interrupts import Interrupted
 from curious_bench.runtime import enable_compile_cache
 
 DEFAULT_STORE = "results/results.sqlite"
@@ -32,35 +33,6 @@ DEFAULT_WORK_DIR = "results"
 
 class CliError(UserError):
     """A bad input: reported as one line, exit status 2."""
-
-
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM, raised in the main thread. A BaseException, as KeyboardInterrupt is,
-    so that no `except Exception` on the way up swallows it; `detail` is what the command had
-    done (set by the command that knows it)."""
-
-    def __init__(self, signum: int, detail: str = ""):
-        super().__init__(signum, detail)
-        self.signum, self.detail = signum, detail
-
-
-def _raise_interrupted(signum, frame):
-    raise Interrupted(signum)
-
-
-@contextlib.contextmanager
-def _signals_raise_interrupted():
-    """SIGINT and SIGTERM raise `Interrupted` while the command runs (main thread only: Python
-    delivers signals there), so both unwind through the store's and the runner's cleanup."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 def _budget_overrides() -> type:
@@ -133,9 +105,11 @@ def check_at_least(minimum: float, **flags) -> None:
 
 
 def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str, ...] | None,
-                 seeds: tuple[int, ...] | None, n_seeds: int | None, budget: dict):
+                 seeds: tuple[int, ...] | None, n_seeds: int | None, budget: dict,
+                 backend: str | None = None):
     """The protocol's cells, narrowed to the given tasks/agents/seeds, budget fields overridden
-    (an overridden budget runs under the protocol name `<protocol>-custom-<budget hash>`)."""
+    (an overridden budget runs under the protocol name `<protocol>-custom-<budget hash>`), on
+    `backend` if given."""
     from curious_bench import protocol as proto
 
     base = proto.get_protocol(protocol)
@@ -146,13 +120,13 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
     seeds = base.seeds if seeds is None else tuple(seeds)
     if not seeds:
         raise CliError("zero seeds: a run needs at least one seed")
-    return base.cells(tasks, agents, seeds, **budget)  # TrainConfig validates the budget
+    return base.cells(tasks, agents, seeds, backend, **budget)  # TrainConfig checks the budget
 
 
 def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
         agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
         n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
-        chunk_epochs: int | None = None, host_devices: int = 1,
+        chunk_epochs: int | None = None, host_devices: int = 1, backend: str | None = None,
         budget: Budget = BudgetOverrides(), pool: Executor = ExecutorOptions()) -> None:
     """Run a protocol (every task x agent x seed), or a part of it, into the results store.
 
@@ -179,6 +153,9 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
             the protocol's: 10 for the paper-budget protocols, 2 for develop, 1 otherwise).
         budget: fields of the protocol's budget to override (a run with any is then
             "<protocol>-custom-<hash>").
+        backend: the physics backend of the Fetch tasks, mjx or c (MuJoCo's C engine through
+            mujoco.batch; default: the protocol's, see `curious-bench list`). Other trials than
+            the protocol's own backend, in rows of their own.
         pool: where the cells run.
         host_devices: with local: CPU devices XLA splits a cell's seeds over (1: one device, as
             every committed result; 2 on 2 cores trains 5 seeds about 1.4x faster, with other
@@ -193,7 +170,7 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
     if host_devices != 1 and pool.executor != "local":
         raise CliError("--host-devices applies to the local executor")
     seed_sharding.request_host_devices(host_devices)
-    cells = select_cells(protocol, task, agent, seeds, n_seeds, given(budget))
+    cells = select_cells(protocol, task, agent, seeds, n_seeds, given(budget), backend)
     if chunk_epochs is None:
         chunk_epochs = proto.get_protocol(protocol).chunk_epochs
     executor = pool.build()
@@ -313,7 +290,8 @@ def scaling(study: str = "reduced", agent: tuple[str, ...] = (), store: str | No
 
 
 def compare(store_a: tyro.conf.Positional[str], store_b: tyro.conf.Positional[str],
-            protocol: str | None = None, margin: float = 0.1, bitwise: bool = False) -> int:
+            protocol: str | None = None, margin: float = 0.1, bitwise: bool = False,
+            backends: tuple[str, str] | None = None) -> int:
     """Compare the trials two results stores share, cell by cell: bitwise, or else whether the
     two sets of seeds agree on final success and AUC (see docs, Reproducibility).
 
@@ -328,10 +306,12 @@ def compare(store_a: tyro.conf.Positional[str], store_b: tyro.conf.Positional[st
             difference B - A of final success and of AUC must lie inside (-margin, +margin).
         bitwise: require every shared cell to be bitwise (the check for a refactor, on the
             same CPU kind and library versions).
+        backends: two physics backends, e.g. mjx c: STORE_A's trials on the first against
+            STORE_B's same experiments on the second (the two stores may be one).
     """
     from curious_bench import compare as cmp
 
-    lines, status = cmp.report(store_a, store_b, protocol, margin, bitwise)
+    lines, status = cmp.report(store_a, store_b, protocol, margin, bitwise, backends)
     print("\n".join(lines))
     return status
 
@@ -356,6 +336,7 @@ def list_() -> None:
               f"{len(p.seeds)} seeds; {b.n_epochs} epochs x {b.cycles_per_epoch} cycles x "
               f"({b.n_envs} episodes, {b.n_updates} updates), batch {b.batch_size}, "
               f"{b.n_eval} eval rollouts"
+              + f"; physics {', '.join(p.backends)}"
               + (f"; learner preset {p.learner}" if p.learner != "original" else "")
               + (f"; primary measure {p.primary.name}, {p.primary.agent} vs "
                  f"{p.primary.baseline}" if p.primary else ""))
@@ -424,7 +405,7 @@ def _commands() -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        with _signals_raise_interrupted():
+        with interrupts.raising():
             status = tyro.extras.subcommand_cli_from_dict(
                 _commands(), prog="curious-bench", args=argv,
                 description="curious_bench: every agent on every task under one protocol.")
@@ -448,7 +429,7 @@ def script_main(args_type: type, run: Callable, argv: list[str] | None = None, *
     one (tyro would box an error raised while building it), then `run(args)`. Bad input is one
     line and exit status 2, SIGINT / SIGTERM one line and 130 / 143, as for `curious-bench`."""
     try:
-        with _signals_raise_interrupted():
+        with interrupts.raising():
             args = tyro.cli(args_type, args=argv, prog=prog,
                             description=description.split("\n\n")[0])
             getattr(args, "check", lambda: None)()
@@ -464,7 +445,10 @@ def script_main(args_type: type, run: Callable, argv: list[str] | None = None, *
 
 
 def entry() -> None:
-    sys.exit(main())
+    code = main()
+    if code in {128 + s for s in interrupts.SIGNALS}:
+        interrupts.exit_now(code)  # an interrupted chunk's native threads may still run
+    sys.exit(code)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import pathlib
 import sqlite3
 from collections import defaultdict
@@ -27,6 +28,7 @@ from collections import defaultdict
 import numpy as np
 from scipy import stats as sps
 
+from curious_bench import protocol as protocol_
 from curious_bench import stats
 from curious_bench.core.errors import UserError
 from curious_bench.store import OLD_COLUMNS, read_only_uri  # OLD_COLUMNS: schemas 1-2's names
@@ -59,15 +61,17 @@ class Trial:
 def _finished_rows(con: sqlite3.Connection, protocol: str | None) -> list[tuple]:
     old = con.execute("PRAGMA user_version").fetchone()[0] < 3
     columns = [OLD_COLUMNS.get(f, f) if old else f for f in FIELDS]
-    query = ("SELECT t.trial_id, t.protocol, t.protocol_version, t.cell_id, t.task, "
-             f"t.agent, t.seed, e.epoch, {', '.join('e.' + c for c in columns)} FROM epochs e "
-             "JOIN trials t USING (trial_id) WHERE t.status = 'finished'")
+    query = ("SELECT t.trial_id, t.config_json, t.protocol, t.protocol_version, t.cell_id, "
+             f"t.task, t.agent, t.seed, e.epoch, {', '.join('e.' + c for c in columns)} "
+             "FROM epochs e JOIN trials t USING (trial_id) WHERE t.status = 'finished'")
     return con.execute(query + (" AND t.protocol = ?" if protocol else ""),
                        [protocol] if protocol else []).fetchall()
 
 
-def read(path: str, protocol: str | None) -> dict[str, Trial]:
-    """The finished trials of a store, by trial id (opened read-only; any schema version)."""
+def read(path: str, protocol: str | None, backend: str | None = None) -> dict[str, Trial]:
+    """The finished trials of a store, by trial id (opened read-only; any schema version); with
+    `backend`, only its trials on that physics backend, each by the id it has on MJX (its
+    config without the backend), so that one experiment on two backends pairs up."""
     if not pathlib.Path(path).is_file():
         raise UserError(f"no results store at {path}")
     try:
@@ -76,7 +80,13 @@ def read(path: str, protocol: str | None) -> dict[str, Trial]:
     except sqlite3.Error as e:
         raise UserError(f"cannot read {path} as a results store: {e}") from None
     trials: dict[str, Trial] = {}
-    for tid, proto, version, cid, task, agent, seed, epoch, *values in rows:
+    for tid, config, proto, version, cid, task, agent, seed, epoch, *values in rows:
+        if backend is not None:
+            config = json.loads(config)
+            if protocol_.backend_of(config) != backend:
+                continue
+            config["task"]["config"].pop("backend", None)
+            tid = protocol_.digest(config)
         trial = trials.setdefault(tid, Trial((proto, int(version), cid, task, agent), int(seed),
                                              {}))
         trial.epochs[int(epoch)] = tuple(values)
@@ -157,10 +167,13 @@ def compare_cell(pairs: list[tuple[Trial, Trial]]) -> CellComparison:
                           len(differing), largest, measures)
 
 
-def compare(path_a: str, path_b: str, protocol: str | None = None) -> list[CellComparison]:
+def compare(path_a: str, path_b: str, protocol: str | None = None,
+            backends: tuple[str, str] | None = None) -> list[CellComparison]:
     """Per (protocol, version, task, agent) that the stores share trials of (the same id in
-    both), its comparison over all those seeds, whichever cells (seed groups) ran them."""
-    a, b = read(path_a, protocol), read(path_b, protocol)
+    both), its comparison over all those seeds, whichever cells (seed groups) ran them; with
+    `backends` (A's, B's), A's trials on the first against B's same experiments on the second."""
+    a, b = (read(path_a, protocol, backends and backends[0]),
+            read(path_b, protocol, backends and backends[1]))
     cells: dict[tuple, list[tuple[Trial, Trial]]] = defaultdict(list)
     for tid in sorted(a.keys() & b.keys()):
         protocol_, version, _, task, agent = a[tid].cell
@@ -170,12 +183,13 @@ def compare(path_a: str, path_b: str, protocol: str | None = None) -> list[CellC
 
 
 def report(path_a: str, path_b: str, protocol: str | None = None, margin: float = MARGIN,
-           bitwise: bool = False) -> tuple[list[str], int]:
+           bitwise: bool = False,
+           backends: tuple[str, str] | None = None) -> tuple[list[str], int]:
     """(lines to print, exit status): 0 when every shared cell is bitwise (with `bitwise`) or
     bitwise or consistent (without), 1 otherwise; a store pair with nothing shared is an error."""
     if not 0 < margin < 1:
         raise UserError(f"--margin must be in (0, 1), got {margin:g}")
-    cells = compare(path_a, path_b, protocol)
+    cells = compare(path_a, path_b, protocol, backends)
     if not cells:
         raise UserError(f"{path_a} and {path_b} share no finished trial"
                         + (f" of protocol {protocol!r}" if protocol else ""))

@@ -30,6 +30,7 @@ from curious_bench.core.errors import UserError
 from curious_bench.protocol import (
     DEFAULT_BASELINE,
     PrimaryMeasure,
+    backend_of,
     budget_digest,
     get_protocol,
     list_protocols,
@@ -48,7 +49,12 @@ class Key(NamedTuple):
     version: int
     budget: str  # `protocol.budget_digest` of the trial's TrainConfig
     task: str
+    backend: str  # the physics it ran on (`protocol.backend_of`)
     agent: str
+
+
+def row_key(row) -> Key:
+    return Key(*(getattr(row, f) for f in Key._fields))
 
 
 @dataclasses.dataclass
@@ -57,6 +63,7 @@ class Row:
     version: int
     budget: str
     task: str
+    backend: str
     agent: str
     seeds: int
     final: float
@@ -102,9 +109,10 @@ FAILED = "failed"  # the mark of a row whose every seed diverged
 
 
 def key_of(t: Trial) -> Key:
-    budget = json.loads(t.meta["config_json"])["train"]
-    return Key(t.meta["protocol"], int(t.meta["protocol_version"]), budget_digest(budget),
-               t.meta["task"], t.meta["agent"])
+    config = json.loads(t.meta["config_json"])
+    return Key(t.meta["protocol"], int(t.meta["protocol_version"]),
+               budget_digest(config["train"]), t.meta["task"], backend_of(config),
+               t.meta["agent"])
 
 
 def group(trials: list[Trial]) -> dict[Key, list[Trial]]:
@@ -178,7 +186,7 @@ def summarize(key: Key, trials: list[Trial], failed: list[Trial] = ()) -> Row:
 def mark_against(rows: list[Row], groups: dict[Key, list[Trial]], baseline: str) -> None:
     """Significance marks of each row against the baseline agent in the same group."""
     for row in rows:
-        key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
+        key = row_key(row)
         base = groups.get(key._replace(agent=baseline))
         if row.agent == baseline:
             row.final_mark = row.auc_mark = "baseline"
@@ -220,7 +228,7 @@ def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
         return {int(t.meta["seed"]) for t in groups.get(key, [])}
 
     for row in rows:
-        key = Key(row.protocol, row.version, row.budget, row.task, row.agent)
+        key = row_key(row)
         measure = registered_primary(row.protocol, row.version)
         if measure is None or key not in groups:
             continue
@@ -242,8 +250,8 @@ def primary_markdown(rows: list[Row]) -> list[str]:
         measure = registered_primary(row.protocol, row.version)
         if measure is None or not np.isfinite(row.primary_p[0]):
             continue
-        base = next(r for r in rows if (r.protocol, r.version, r.budget, r.task, r.agent)
-                    == (row.protocol, row.version, row.budget, row.task, measure.baseline))
+        base = next(r for r in rows
+                    if row_key(r) == row_key(row)._replace(agent=measure.baseline))
         verdict = ("significant" if row.primary_p[0] < measure.alpha else "not significant")
         verdict += f" at alpha = {measure.alpha}"
         if not row.primary_complete:
@@ -299,7 +307,7 @@ def build_rows(trials: list[Trial], baseline: str = DEFAULT_BASELINE,
     mark_against(rows, groups, baseline)
     primary_against(rows, groups)
     rows += [failed_row(k, v) for k, v in failed_groups.items() if k not in groups]
-    rows.sort(key=lambda r: Key(r.protocol, r.version, r.budget, r.task, r.agent))
+    rows.sort(key=row_key)
     return rows
 
 
@@ -313,7 +321,7 @@ def _seeds(row: Row) -> str:
 
 
 # -- table formats -----------------------------------------------------------------------------
-COLUMNS = ("protocol", "budget", "task", "agent", "seeds", "final success",
+COLUMNS = ("protocol", "budget", "task", "physics", "agent", "seeds", "final success",
            "final IQM [95% CI]", "AUC success", "per-module final success",
            "time to 0.5 / 0.9 success per module (median env steps)", "env steps/seed",
            "wall time (s, the row's cells summed, incl. compile)", "device")
@@ -366,16 +374,16 @@ def _times(row: Row, modules) -> str:
 
 def _cells(row: Row) -> list[str]:
     if row.seeds == 0:
-        return [f"{row.protocol} v{row.version}", row.budget, row.task, row.agent, _seeds(row),
-                "failed: every seed diverged", "", "", "", "", "", f"{row.wall_time:.1f}",
-                row.device]
+        return [f"{row.protocol} v{row.version}", row.budget, row.task, row.backend, row.agent,
+                _seeds(row), "failed: every seed diverged", "", "", "", "", "",
+                f"{row.wall_time:.1f}", row.device]
     lo, hi = row.final_iqm_ci
     final = f"{row.final:.3f} ± {row.final_ci:.3f}" + (f" {row.final_mark}"
                                                         if row.final_mark else "")
     auc = f"{row.auc:.3f} ± {row.auc_ci:.3f}" + (f" {row.auc_mark}" if row.auc_mark else "")
     modules = ", ".join(f"{k} {v:.2f}" for k, v in row.modules.items())
-    return [f"{row.protocol} v{row.version}", row.budget, row.task, row.agent, _seeds(row),
-            final,
+    return [f"{row.protocol} v{row.version}", row.budget, row.task, row.backend, row.agent,
+            _seeds(row), final,
             f"{row.final_iqm:.3f} [{lo:.3f}, {hi:.3f}]", auc, modules,
             _times(row, row.modules), str(row.env_steps), f"{row.wall_time:.1f}", row.device]
 
@@ -433,12 +441,13 @@ def _headline(title: str, rows: list[Row]) -> Headline:
     """The task x agent matrix of rows that share one protocol version and budget."""
     agents = list(dict.fromkeys(r.agent for r in rows))
     matrix = []
-    for task in dict.fromkeys(r.task for r in rows):
-        by_agent = {r.agent: r for r in rows if r.task == task}
+    for task, backend in dict.fromkeys((r.task, r.backend) for r in rows):
+        by_agent = {r.agent: r for r in rows if (r.task, r.backend) == (task, backend)}
         learned = _learned(list(by_agent.values()))
         first = max(by_agent.values(), key=lambda r: r.seeds)  # not an all-failed row
         label = task + ("" if learned else " (no module reached 0.5)")
-        matrix.append((f"{label}, {first.seeds} seeds, {first.env_steps} env steps/seed",
+        matrix.append((f"{label}, physics {backend}, {first.seeds} seeds, "
+                       f"{first.env_steps} env steps/seed",
                        [_headline_cell(by_agent.get(a), learned, first.seeds)
                         for a in agents]))
     return Headline(title, agents, matrix)
@@ -484,8 +493,8 @@ def to_markdown(rows: list[Row], baseline: str,
 def to_csv(rows: list[Row]) -> str:
     """Machine-readable: one column per number (CIs and marks separate)."""
     modules = sorted({m for r in rows for m in r.modules})
-    header = (["protocol", "protocol_version", "budget", "task", "agent", "seeds", "final",
-                     "final_ci95_t", "final_iqm",
+    header = (["protocol", "protocol_version", "budget", "task", "backend", "agent", "seeds",
+                     "final", "final_ci95_t", "final_iqm",
                      "final_iqm_lo", "final_iqm_hi", "final_mark", "final_p_better",
                      "final_p_worse", "auc", "auc_ci95_t", "auc_mark", "auc_p_better",
                      "auc_p_worse", *[f"final_{m}" for m in modules],
@@ -501,8 +510,8 @@ def to_csv(rows: list[Row]) -> str:
         times = [v for m in modules for h in stats.COMPETENCE_THRESHOLDS
                  for v in (*r.times.get((m, h), ("", "", "")),
                            *r.time_p.get((m, h), (math.nan, math.nan)))]
-        return [r.protocol, r.version, r.budget, r.task, r.agent, r.seeds, r.final, r.final_ci,
-                r.final_iqm, *r.final_iqm_ci, r.final_mark, *r.final_p, r.auc, r.auc_ci,
+        return [r.protocol, r.version, r.budget, r.task, r.backend, r.agent, r.seeds, r.final,
+                r.final_ci, r.final_iqm, *r.final_iqm_ci, r.final_mark, *r.final_p, r.auc, r.auc_ci,
                 r.auc_mark, *r.auc_p,
                 *[r.modules.get(m, "") for m in modules], *times, r.env_steps, r.wall_time,
                 r.device, len(r.failed_epochs), " ".join(map(str, r.failed_epochs)),
@@ -582,21 +591,29 @@ def _figures(groups: dict[Key, list[Trial]], out_dir: pathlib.Path) -> list[tupl
         by_task[key._replace(agent="")][key.agent] = members
     for where, agents in sorted(by_task.items()):
         run_name = f"{where.protocol}-v{where.version}-{where.budget}"
-        label = f"{where.task} ({where.protocol} v{where.version}, budget {where.budget})"
-        name = f"figures/{run_name}_{where.task}_curves.png"
+        label = _where(where)
+        # MJX keeps the names its figures had before the C backend existed
+        task = where.task + ("" if where.backend in ("mjx", "jax") else f"-{where.backend}")
+        name = f"figures/{run_name}_{task}_curves.png"
         figures.learning_curves(agents, label, out_dir / name)
         images.append((f"{label}: learning curves", name))
         if _developing(agents):
-            name = f"figures/{run_name}_{where.task}_development.png"
+            name = f"figures/{run_name}_{task}_development.png"
             figures.developmental(dict(sorted(agents.items())), label, out_dir / name)
             images.append((f"{label}: per module, mean over seeds", name))
         for agent, seeds in sorted(agents.items()):
             run = seeds[0]
-            name = f"figures/{run_name}_{where.task}_{agent}_seed{run.meta['seed']}_modules.png"
+            name = f"figures/{run_name}_{task}_{agent}_seed{run.meta['seed']}_modules.png"
             figures.module_curves(run, f"{label}, {agent}, seed {run.meta['seed']}",
                                   out_dir / name)
             images.append((f"{label}, {agent}, seed {run.meta['seed']}: per module", name))
     return images
+
+
+def _where(where: Key) -> str:
+    """'task (protocol vN, budget B, physics P)': a task's trials of one protocol version."""
+    return (f"{where.task} ({where.protocol} v{where.version}, budget {where.budget}, "
+            f"physics {where.backend})")
 
 
 def _developing(agents: dict[str, list[Trial]]) -> bool:
@@ -625,8 +642,7 @@ def order_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
     for where, agents in _latest_tasks(groups):
         if not _developing(agents):
             continue
-        lines += [f"### {where.task} ({where.protocol} v{where.version}, budget {where.budget})",
-                  ""]
+        lines += [f"### {_where(where)}", ""]
         header = ["agent", *(f"order to {h}" for h in stats.COMPETENCE_THRESHOLDS)]
         cells = []
         for agent, trials in sorted(agents.items()):
@@ -664,8 +680,7 @@ def selection_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
                                  for t in trials])  # seeds, columns, (run, last)
             cells.append([agent, *(f"{run:.2f} / {last:.2f}"
                                    for run, last in np.nanmean(per_seed, axis=0))])
-        lines += [f"### {where.task} ({where.protocol} v{where.version}, budget {where.budget})",
-                  "", *markdown_table(header, cells), ""]
+        lines += [f"### {_where(where)}", "", *markdown_table(header, cells), ""]
     if lines:
         lines = ["## Module selection", "",
                  "Where each agent's practice went: the probability with which each module "

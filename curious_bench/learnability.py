@@ -150,11 +150,12 @@ def study_table(groups: dict[leaderboard.Key, list[Trial]], command: str = "") -
         devices.update(t.meta["device"] for t in trials)
         (mean, axis), cost = _mean_curve(trials), flops(first)
         summary.append(
-            f"| {key.protocol}<br>{key.task} | {label(first)} | {cost / 1e6:.2f} | "
+            f"| {key.protocol}<br>{key.task}<br>physics {key.backend} | {label(first)} | "
+            f"{cost / 1e6:.2f} | "
             f"{len(trials)} | " + " | ".join(
                 "" if mean is None else _times(mean, axis, h) for h in THRESHOLDS)
             + f" | {'' if mean is None else _run(mean, axis)} |")
-        details += [f"### {key.protocol}", "",
+        details += [f"### {key.protocol}, physics {key.backend}", "",
                     f"{key.task}, {label(first)}, {cost / 1e6:.2f} MFLOP per sample-update.", "",
                     "| seed | " + " | ".join(times)
                     + " | run: sample-updates / env steps / wall s, final success |",
@@ -190,7 +191,7 @@ def epoch_table(groups: dict[leaderboard.Key, list[Trial]], epoch: int) -> str:
     rows = ["| protocol | task | seeds | env steps/seed | success per seed | mean | "
             "lifted-goal success per seed |", "|---|---|---|---|---|---|---|"]
     for key, trials in sorted(groups.items()):
-        head = f"| {key.protocol} | {key.task} | {len(trials)} |"
+        head = f"| {key.protocol} | {key.task}, physics {key.backend} | {len(trials)} |"
         done = min(len(t.epochs["epoch"]) for t in trials)
         if done < epoch:
             rows.append(f"{head} {int(trials[0].epochs['env_steps'][done - 1])} (epoch {done} "

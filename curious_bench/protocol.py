@@ -201,6 +201,9 @@ class Protocol:
     # floats depend on the vmapped width, so a protocol whose records were made in groups
     # declares them, and rerunning it gives the same bits on the same CPU kind. In no trial id.
     seed_groups: tuple[tuple[int, ...], ...] = ()
+    # The physics backend of its Fetch tasks (`tasks.physics.BACKENDS`); None: each task's own
+    # (MJX). Part of every trial's identity where it is not MJX.
+    backend: str | None = None
 
     def __post_init__(self):
         grouped = [s for g in self.seed_groups for s in g]
@@ -218,21 +221,32 @@ class Protocol:
                                      f"{sorted(missing)} that {task} does not have")
 
     @property
+    def backends(self) -> tuple[str, ...]:
+        """The physics backends its tasks run on (`jax` for the pure-JAX stand-in)."""
+        configs = (tasks.task_config(t, None if _standin(t) else self.backend)
+                   for t in self.tasks)
+        return tuple(dict.fromkeys(getattr(c, "backend", "jax") for c in configs))
+
+    @property
     def study(self) -> str | None:
         """The scaling study's short name (`reduced` for `scaling-reduced`), None otherwise."""
         return self.name.removeprefix(STUDY_PREFIX) if self.points else None
 
     def cells(self, tasks: tuple[str, ...] | None = None, agents: tuple[str, ...] | None = None,
-              seeds: tuple[int, ...] | None = None, **budget) -> list["CellSpec"]:
+              seeds: tuple[int, ...] | None = None, backend: str | None = None,
+              **budget) -> list["CellSpec"]:
         """One cell per (task, agent, seed group), narrowed to `tasks`/`agents`/`seeds` when
         given; a cell's seeds run vmapped in one program. Given seeds are split by the
         protocol's `seed_groups` (a seed in none forms one more cell with the other such seeds).
         Budget fields given in `budget` override the protocol's: such a run is not the protocol
         any more and is named `<protocol>-custom-<budget hash>`, so it never shares a
-        leaderboard row (a bad override raises TrainConfig's ValueError)."""
+        leaderboard row (a bad override raises TrainConfig's ValueError). `backend` runs the
+        cells on another physics backend than the protocol's: other trials, and other rows."""
         train = dataclasses.replace(self.train, **budget) if budget else self.train
         name = custom_name(self, train) if budget else self.name
-        return [CellSpec(t, a, group, train, name, self.version, self.perturbation, self.learner)
+        backend = backend or self.backend
+        return [CellSpec(t, a, group, train, name, self.version, self.perturbation, self.learner,
+                         backend)
                 for t in (tasks or self.tasks) for a in (agents or self.agents)
                 for group in self.vmapped(self.seeds if seeds is None else tuple(seeds))]
 
@@ -245,6 +259,10 @@ class Protocol:
         groups = [tuple(s for s in ordered if s in g) for g in self.seed_groups]
         rest = tuple(s for s in ordered if not any(s in g for g in self.seed_groups))
         return [g for g in (*groups, rest) if g] or [()]  # no seeds: CellSpec says so
+
+
+def _standin(task_id: str) -> bool:
+    return not isinstance(tasks.task_config(task_id), tasks.TaskConfig)
 
 
 def check_learner_budget(preset, train: TrainConfig, protocol: str) -> None:
@@ -271,10 +289,21 @@ class CellSpec:
     protocol_version: int = 1
     perturbation: SensorPerturbation | None = None
     learner: str = agent_registry.ORIGINAL_LEARNER.name  # the protocol's learner preset
+    backend: str | None = None  # the physics backend (None: the task's own)
 
     def __post_init__(self):
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+        if self.backend == getattr(tasks.task_config(self.task_id), "backend", None):
+            object.__setattr__(self, "backend", None)  # one cell, however it is asked for
         validate_cell(self)
+
+    @property
+    def task_config(self):
+        """The task's config on the cell's backend."""
+        return tasks.task_config(self.task_id, self.backend)
+
+    def make_env(self):
+        return tasks.make(self.task_config)
 
     @property
     def agent(self) -> agent_registry.Agent:
@@ -414,27 +443,27 @@ def get_protocol(name: str) -> Protocol:
 
 def validate_cell(cell: CellSpec) -> None:
     """Clear one-line errors for what would otherwise fail deep inside a compile."""
-    tasks.task_config(cell.task_id)  # a UserError naming the registered tasks
+    config = cell.task_config  # a UserError naming the registered tasks or backends
     agent_registry.get(cell.agent_name)  # raises ValueError naming the registered agents
     agent_registry.learner_preset(cell.learner)  # likewise for the learner presets
     if not cell.seeds:
         raise UserError("a cell needs at least one seed (got zero seeds)")
     if len(set(cell.seeds)) != len(cell.seeds):
         raise UserError(f"seeds must be distinct, got {cell.seeds}")
-    achievable = sum(m.achievable for m in tasks.task_config(cell.task_id).modules)
+    achievable = sum(m.achievable for m in config.modules)
     if cell.train.n_eval < achievable:  # else some module is never evaluated: no final success
         raise UserError(f"n_eval ({cell.train.n_eval}) is smaller than the number of achievable "
                          f"modules of {cell.task_id} ({achievable}): every module needs an "
                          "evaluation rollout per epoch")
     if cell.perturbation is not None:
-        names = tasks.task_config(cell.task_id).module_names
+        names = config.module_names
         if cell.perturbation.module not in names:
             raise UserError(f"the perturbation names module {cell.perturbation.module!r}, "
                             f"which {cell.task_id} does not have ({', '.join(names)})")
         if cell.perturbation.after_epochs >= cell.train.n_epochs:
             raise UserError(f"the perturbation starts after {cell.perturbation.after_epochs} "
                             f"epochs, but the run has only {cell.train.n_epochs}")
-    transitions = cell.train.buffer_episodes * tasks.task_config(cell.task_id).episode_length
+    transitions = cell.train.buffer_episodes * config.episode_length
     if cell.train.batch_size > transitions:
         raise UserError(f"batch_size ({cell.train.batch_size}) is larger than the replay buffer "
                          f"({cell.train.buffer_episodes} episodes = {transitions} transitions)")
@@ -469,10 +498,21 @@ def learner_of(config: dict) -> str:
     return config.get(LEARNER_KEY, agent_registry.ORIGINAL_LEARNER.name)
 
 
+def backend_of(config: dict) -> str:
+    """The physics backend a stored resolved config ran on: `mjx` or `c` for a Fetch task,
+    `jax` for the pure-JAX stand-in."""
+    task = config.get("task", {}).get("config", {})
+    if not isinstance(task, dict):  # a legacy record's repr (tools/import_legacy_records.py)
+        return "mjx"
+    if task.get("_type") == "StandinConfig":
+        return "jax"
+    return task.get("backend", "mjx")  # every record without one ran on MJX
+
+
 def resolved_config(cell: CellSpec, seed: int | None = None) -> dict:
     """Everything a trial's result depends on, JSON-ready (stored with every trial)."""
     out = {
-        "task": {"id": cell.task_id, "config": jsonable(tasks.task_config(cell.task_id))},
+        "task": {"id": cell.task_id, "config": jsonable(cell.task_config)},
         "agent": jsonable(cell.agent.to_dict()),
         "train": jsonable(cell.train),
         "protocol": {"name": cell.protocol, "version": cell.protocol_version},

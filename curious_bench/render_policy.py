@@ -11,11 +11,10 @@ import pathlib
 
 import jax
 
-from curious_bench import tasks
 from curious_bench.baselines import checkpoint, train
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
 from curious_bench.core.errors import UserError
-from curious_bench.protocol import CellSpec, cell_id, learner_of
+from curious_bench.protocol import CellSpec, backend_of, cell_id, learner_of
 from curious_bench.runner import seed_keys
 from curious_bench.store import Store
 
@@ -42,7 +41,7 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
         fault["module"], fault["after_epochs"], tuple(fault["offset"]))
     cell = CellSpec(meta["task"], meta["agent"], seeds, TrainConfig(**budget), meta["protocol"],
                     meta["protocol_version"], perturbation,
-                    learner_of(config))
+                    learner_of(config), backend_of(config))
     if cell_id(cell) != meta["cell_id"]:
         raise UserError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
                         "registry changed since it ran, or it ran before cells sorted their "
@@ -55,7 +54,7 @@ def trial_policy(store_path, work_dir, trial: str):
     checkpoint, acting on what its sensors report at that epoch (a perturbed trial's faulty
     sensor included)."""
     cell, seed = cell_of_trial(store_path, trial)
-    env = tasks.make(cell.task_id)
+    env = cell.make_env()
     return env, cell_policy(env, cell, seed, work_dir)
 
 
@@ -77,7 +76,7 @@ def render_trial(store_path, work_dir, trial: str, module: int, out, rollout_see
     from curious_bench.tasks import render
 
     cell, seed = cell_of_trial(store_path, trial)
-    env = tasks.make(cell.task_id)
+    env = cell.make_env()
     if not env.renderable:
         raise UserError(f"task {cell.task_id} has no scene to render (a stand-in task)")
     if not 0 <= module < env.num_modules:

@@ -37,7 +37,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from curious_bench import tasks
+from curious_bench import interrupts
 from curious_bench.baselines import train
 from curious_bench.core.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
@@ -201,15 +201,15 @@ def _abstract(tree) -> tuple:
 class _Programs:
     """One compiled `vmap(trainer.run(., n))` per chunk length n, its seeds spread over up to
     `max_devices` devices (`seed_sharding`), compile time accounted. Compiled programs are
-    shared between the cells of a process: a cell whose task, trainer identity
+    shared between the cells of a process: a cell whose task config (its backend included),
+    trainer identity
     (`Trainer.program_identity`), state shapes, seed count and devices equal an earlier cell's
     runs that cell's program without compiling (curious, muvfa-random and inverse-competence
     on one task are one program)."""
 
-    def __init__(self, task_id: str, trainer: train.Trainer, n_seeds: int,
-                 max_devices: int | None):
+    def __init__(self, task, trainer: train.Trainer, n_seeds: int, max_devices: int | None):
         self.trainer, self.compile_time = trainer, 0.0
-        self.key = (task_id, trainer.program_identity(), n_seeds, max_devices)
+        self.key = (task, trainer.program_identity(), n_seeds, max_devices)
         self.n_seeds, self.max_devices = n_seeds, max_devices
 
     def _get(self, key, compile_program: Callable):
@@ -289,11 +289,11 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
 
     if chunk_epochs < 1:
         raise UserError(f"chunk_epochs must be >= 1, got {chunk_epochs}")
-    env = tasks.make(cell.task_id)
+    env = cell.make_env()
     trainer = train.make_train(env, cell.train, cell.agent, cell.perturbation)
     cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
     start = time.perf_counter()
-    programs = _Programs(cell.task_id, trainer, len(cell.seeds), max_devices)
+    programs = _Programs(cell.task_config, trainer, len(cell.seeds), max_devices)
     state, records, wall, done = _resume(directory, programs.init(seed_keys(cell.seeds)))
     resumed_from, prior_wall = done, float(wall[-1]) if wall.size else 0.0
     total = cell.train.n_epochs
@@ -303,17 +303,17 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
         stop_at = cell.train.stop_at
         while done < total and not _all_ended(records, stop_at):
             n = min(chunk_epochs, total - done)
-            state, new = programs(state, n)
-            jax.block_until_ready(state)
-            records = _append(records, new)
-            elapsed = prior_wall + time.perf_counter() - start
-            wall = np.concatenate([wall, np.full((n,), elapsed)])
-            done += n
-            _save_history(directory, records, wall)  # records first: a checkpoint implies them
-            checkpoint.save(directory, state, {"cell_id": cid, "epoch": done, "wall": elapsed},
-                            keep=KEEP_CHECKPOINTS)
-            if on_chunk is not None:
-                on_chunk(records, wall)
+            state, new = interrupts.wait(programs(state, n))  # a signal stops the wait at once
+            with interrupts.deferred():  # a signal from here on stops after the checkpoint
+                records = _append(records, new)
+                elapsed = prior_wall + time.perf_counter() - start
+                wall = np.concatenate([wall, np.full((n,), elapsed)])
+                done += n
+                _save_history(directory, records, wall)  # records first: a checkpoint implies them
+                checkpoint.save(directory, state, {"cell_id": cid, "epoch": done,
+                                                   "wall": elapsed}, keep=KEEP_CHECKPOINTS)
+                if on_chunk is not None:
+                    on_chunk(records, wall)
             success = float(np.nanmean(records["eval_success_mean"][:, -1]))
             bar.update(task, completed=done, success=f"{success:.2f}")
     return CellResult(

@@ -37,6 +37,7 @@ from curious_bench.baselines import agents as agent_registry
 from curious_bench.core.registry import lookup
 from curious_bench.protocol import (
     Protocol,
+    backend_of,
     budget_digest,
     get_protocol,
     list_protocols,
@@ -82,13 +83,23 @@ def run(study: Protocol, store: Store, work_dir: str, executor=None, **kwargs):
 # version, budget, task and agent, a repeated seed refused, the same tests and p columns); a
 # scaling row is a leaderboard row placed on its series point.
 def study_trials(study: Protocol, trials: list[Trial]) -> list[Trial]:
-    """The trials of this study's cells: its version, budget, seeds, tasks and agents."""
-    wanted = {(c.task_id, c.agent_name) for c in study.cells()}
+    """The trials of this study's cells: its version, budget, seeds, tasks, agents and physics
+    backend (a run of it with `--backend` on another is not the study)."""
+    wanted = {(c.task_id, c.agent_name, c.backend) for c in study.cells()}  # None: MJX
+
+    def cell(t: Trial, config: dict):
+        backend = backend_of(config)
+        return t.meta["task"], t.meta["agent"], None if backend in ("mjx", "jax") else backend
+
     budget = budget_digest(study.train)
-    return [t for t in trials
-            if (t.meta["task"], t.meta["agent"]) in wanted and int(t.meta["seed"]) in study.seeds
-            and int(t.meta["protocol_version"]) == study.version
-            and budget_digest(json.loads(t.meta["config_json"])["train"]) == budget]
+    out = []
+    for t in trials:
+        config = json.loads(t.meta["config_json"])
+        if (cell(t, config) in wanted and int(t.meta["seed"]) in study.seeds
+                and int(t.meta["protocol_version"]) == study.version
+                and budget_digest(config["train"]) == budget):
+            out.append(t)
+    return out
 
 
 def group_trials(study: Protocol, trials: list[Trial]) -> dict[tuple[str, str], list[Trial]]:

@@ -77,7 +77,7 @@ def test_the_study_table_reads_times_from_the_store(importer, tmp_path):
     lines = view.study_table(view.read([_import(importer, tmp_path, name)])).splitlines()
     success = np.asarray(record["success"])
     section = lines[lines.index(next(x for x in lines
-                                     if x == "### legacy-w128_b256_r13")):]
+                                     if x == "### legacy-w128_b256_r13, physics mjx")):]
     for seed in range(success.shape[1]):
         t90 = stats.time_to_competence(success[:, seed, None], record["env_steps"], 0.9)
         su90 = stats.time_to_competence(success[:, seed, None], record["sample_updates"], 0.9)
@@ -131,7 +131,7 @@ def test_the_cli_writes_the_table_and_refuses_what_it_cannot_read(importer, tmp_
     assert text.startswith("# Learnability") and "legacy-learnability_push0<br>" in text
     assert f"`curious-bench learnability --store {store} --out {out}`" in text
     assert cli.main(["learnability", "--store", str(store), "--at-epoch", "6"]) == 0
-    assert "| legacy-learnability_push0 | ModularFetch-Push0-v2 | 2 | 570000 |" in \
+    assert "| legacy-learnability_push0 | ModularFetch-Push0-v2, physics mjx | 2 | 570000 |" in \
         capsys.readouterr().out
     assert cli.main(["learnability", "--store", str(tmp_path / "none.sqlite")]) == 2
     assert cli.main(["learnability", "--store", str(store), "--protocol-prefix", "x"]) == 2
@@ -142,9 +142,12 @@ def test_the_cli_writes_the_table_and_refuses_what_it_cannot_read(importer, tmp_
 
 def test_the_summary_carries_a_stopped_seed_on_to_the_last_seeds_end():
     """learnability-small's seeds each stopped at 0.9 at their own epoch: the summary's mean
-    curve holds each stopped seed at its last success, over the longest seed's epochs."""
+    curve holds each stopped seed at its last success, over the longest seed's epochs (its MJX
+    record; the C record is another row)."""
     groups = view.read([pathlib.Path(__file__).parents[1] / "leaderboard" / "learnability"
                         / "results.sqlite"], prefix="learnability-small")
+    assert sorted(k.backend for k in groups) == ["c", "mjx"]
+    groups = {k: v for k, v in groups.items() if k.backend == "mjx"}
     (trials,) = groups.values()
     lengths = [len(t.epochs["epoch"]) for t in trials]
     assert len(set(lengths)) > 1, "the committed seeds no longer stop at different epochs"

@@ -42,22 +42,33 @@ def train_config(text: str) -> train.TrainConfig:
     return train.TrainConfig(**{k: int(v) for k, v in fields.items()})
 
 
+# TaskConfig fields added after the legacy records were made: their reprs never held them.
+AFTER_RECORDS = ("backend",)
+
+
+def record_repr(config) -> str:
+    """`repr(config)` as the legacy records wrote it: every field of their time."""
+    fields = ", ".join(f"{f.name}={getattr(config, f.name)!r}" for f in dataclasses.fields(config)
+                       if f.repr and f.name not in AFTER_RECORDS)
+    return f"{type(config).__name__}({fields})"
+
+
 def task_id(record: dict) -> str:
     """The registered task whose config repr is the record's, with the ablation's options."""
     by_repr = {}  # a record holds the repr of its time: fields added later are not in it
     for t in tasks.list_tasks():
         if t.startswith("ModularFetch") and t.endswith(f"-v{tasks.LATEST_VERSION}"):
             config = tasks.task_config(t)
-            by_repr.update({repr(config): t, identity_repr(config): t})
+            by_repr.update({record_repr(config): t, identity_repr(config): t})
     options = record["identity"].get("original", [])
     if not options:
         return by_repr[record["task"]]
     base = tasks.task_config(tasks.fetch_id("Push0"))  # the ablation ran on Push(cube 0)
     variant = dataclasses.replace(base, **{o: ORIGINAL_SETTINGS[o] for o in options})
-    if record["task"] not in (repr(variant), identity_repr(variant)):
+    if record["task"] not in (record_repr(variant), identity_repr(variant)):
         raise ValueError(f"{record['command']}: its task is no registered task with the "
                          f"original's {options}")
-    return f"{by_repr[repr(base)]}+original({','.join(options)})"
+    return f"{by_repr[record_repr(base)]}+original({','.join(options)})"
 
 
 def rows(path: pathlib.Path, root: pathlib.Path) -> tuple[list[dict], list[dict]]:
