@@ -135,7 +135,7 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
 
     Args:
         protocol: allocation (the default benchmark: module selection on Reach among 15
-            distractors, 10 seeds, about 22 minutes per agent on a 2-core CPU), quick (every
+            distractors, 10 seeds, on MuJoCo's C engine), quick (every
             reference agent on two tasks, 5 seeds: about 50 minutes), develop (Reach, Push of
             2 cubes and 4 distractors, 10 seeds: about 2.4 hours per agent), smoke (CI, a
             minute), paper (SPEC budget) or a scaling-* study.

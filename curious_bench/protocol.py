@@ -380,16 +380,23 @@ def _protocols() -> dict[str, Protocol]:
         # The agents that select modules, and every user agent, on Reach among 15 distractors
         # with enough self-evaluations per module and epoch for LP to act before uniform
         # selection has learned Reach (finding 2). Flat HER selects nothing: quick has it.
-        # Seeds: v1 first ran seeds 0-4 (curious's AUC above muvfa-random's in each, p = 0.028,
-        # not significant); seeds 5-9 were added after that look (a trial's id does not depend
-        # on the other seeds), so its 10-seed test is a second look (docs/results.md). Its
-        # records were made as two 5-seed cells, which its seed groups declare.
-        "allocation": Protocol("allocation", 1, "module selection on a CPU: Reach among 15 "
+        # v1 (MJX, seeds 0-9 as two 5-seed cells; leaderboard/allocation/) was looked at twice
+        # (docs/results.md): v2 replicates it once.
+        # v2: v1's task and budget on the C backend, fresh seeds 10-19, as two 5-seed cells.
+        # Pre-registered before its first cell ran (notes/2026-12-22-allocation-v2.md): primary
+        # measure Reach's env steps until its eval success first reaches 0.9, per seed,
+        # censored at 640 000; curious earlier than muvfa-random by the one-tailed exact
+        # Mann-Whitney U test at alpha 0.01; one look, once both agents' 10 seeds have finished.
+        "allocation": Protocol("allocation", 2, "module selection on a CPU: Reach among 15 "
                                "distractors, quick's updates with 8x its rollouts (8 "
-                               "self-evaluations per module and epoch), 10 seeds",
-                               (tasks.fetch_id("1A15D"),), allocation_agents, tuple(range(10)),
-                               BUDGETS["allocation"], seed_groups=(tuple(range(5)),
-                                                                   tuple(range(5, 10)))),
+                               "self-evaluations per module and epoch), 10 fresh seeds, on "
+                               "MuJoCo's C engine",
+                               (tasks.fetch_id("1A15D"),), allocation_agents,
+                               tuple(range(10, 20)), BUDGETS["allocation"],
+                               seed_groups=(tuple(range(10, 15)), tuple(range(15, 20))),
+                               backend="c",
+                               primary=PrimaryMeasure(("reach",), 0.9, "curious",
+                                                      DEFAULT_BASELINE, alpha=0.01)),
         # Cube modules on a CPU (issue 25): Reach, Push of 2 cubes and 4 distractor modules with
         # the small learner preset. Pre-registered before its first cell ran
         # (notes/2026-12-18-develop.md): primary measure the env steps until the mean eval

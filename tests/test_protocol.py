@@ -262,30 +262,29 @@ def test_a_primary_measure_must_name_modules_of_the_protocols_tasks():
 
 
 def test_a_protocols_seed_groups_are_the_cells_its_committed_records_were_made_in():
-    """Rerunning allocation or develop vmaps the seeds as their stores' cells did (so on the
-    same CPU kind the floats are the same): the registered cells' ids are the stored ones."""
+    """Rerunning develop vmaps the seeds as its store's cells did (so on the same CPU kind the
+    floats are the same): the registered cells' ids are the stored ones."""
     import pathlib
     import sqlite3
 
     root = pathlib.Path(__file__).parents[1] / "leaderboard"
-    for name, store in (("allocation", "allocation"), ("develop", "develop")):
-        p = proto.get_protocol(name)
-        with sqlite3.connect(f"file:{root / store / 'results.sqlite'}?mode=ro", uri=True) as con:
-            stored = {row for row in con.execute("SELECT DISTINCT cell_id, agent FROM trials")}
-        mine = {(proto.cell_id(c), c.agent_name) for c in p.cells()}
-        assert stored and stored <= mine, f"{name}: {sorted(stored - mine)} are not its cells"
+    p = proto.get_protocol("develop")
+    with sqlite3.connect(f"file:{root / 'develop' / 'results.sqlite'}?mode=ro", uri=True) as con:
+        stored = {row for row in con.execute("SELECT DISTINCT cell_id, agent FROM trials")}
+    mine = {(proto.cell_id(c), c.agent_name) for c in p.cells()}
+    assert stored and stored <= mine, f"develop: {sorted(stored - mine)} are not its cells"
     allocation = proto.get_protocol("allocation")
-    assert [c.seeds for c in allocation.cells(agents=("curious",))] == [(0, 1, 2, 3, 4),
-                                                                         (5, 6, 7, 8, 9)]
+    assert [c.seeds for c in allocation.cells(agents=("curious",))] == [(10, 11, 12, 13, 14),
+                                                                         (15, 16, 17, 18, 19)]
     # Given seeds are split by the groups, each ascending; ungrouped ones form one cell.
-    assert [c.seeds for c in allocation.cells(agents=("curious",), seeds=(7, 1, 12, 0, 11))] == \
-        [(0, 1), (7,), (11, 12)]
-    assert [proto.cell_id(c) for c in allocation.cells(seeds=(3, 1))] == \
-        [proto.cell_id(c) for c in allocation.cells(seeds=(1, 3))]
+    assert [c.seeds for c in allocation.cells(agents=("curious",), seeds=(17, 1, 12, 0, 11))] \
+        == [(11, 12), (17,), (0, 1)]
+    assert [proto.cell_id(c) for c in allocation.cells(seeds=(13, 11))] == \
+        [proto.cell_id(c) for c in allocation.cells(seeds=(11, 13))]
     with pytest.raises(UserError, match="at least one seed"):
         allocation.cells(seeds=())
     with pytest.raises(UserError, match="span 2 of protocol 'allocation'"):
-        proto.single_cell(allocation.tasks[0], "curious", (0, 5), protocol="allocation")
+        proto.single_cell(allocation.tasks[0], "curious", (10, 15), protocol="allocation")
 
 
 def test_seed_groups_must_split_the_protocols_seeds():
