@@ -107,7 +107,7 @@ class CPhysics:
     def __init__(self, model: mujoco.MjModel, n_substeps: int, nthread: int | None = None):
         self.model = model
         self.n_substeps = n_substeps
-        self.nthread = nthread
+        self.nthread = nthread or default_threads()
         self.nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION)
         self._batches: dict[tuple, mj_batch.Batch] = {}
         self._lock = threading.Lock()
@@ -138,11 +138,10 @@ class CPhysics:
         return jax.pure_callback(shaped, self._shapes, *args, vmap_method="expand_dims")
 
     def _batch(self, nsim: int) -> mj_batch.Batch:
-        nthread = self.nthread or default_threads()
-        key = (threading.get_ident(), nsim, nthread)
+        key = (threading.get_ident(), nsim)
         with self._lock:
             if key not in self._batches:
-                b = mj_batch.Batch(self.model, nsim, nthread)
+                b = mj_batch.Batch(self.model, nsim, self.nthread)
                 b.bind("site_xpos")  # an output bound after a call reads zero until the next
                 self._batches[key] = b
             return self._batches[key]

@@ -2,7 +2,9 @@
 persistent compilation cache is on, so a second run of the suite skips most compilation."""
 
 import importlib.util
+import os
 import pathlib
+import subprocess
 import sys
 
 import pytest
@@ -55,3 +57,22 @@ def benchmark_script():
         return module
 
     return load
+
+
+@pytest.fixture(scope="session")
+def cli_child():
+    """`run(argv, log, plugin, **env)`: `curious-bench ARGV` in a child process with the agent
+    plug-in module `plugin` (a file of tests/) loaded and `env` set; its stderr goes to the file
+    `log`, so a full pipe can never block it. Returns the exit status."""
+    from curious_bench.baselines import agents
+
+    def run(argv, log, plugin: str, **env) -> int:
+        env = {**os.environ, agents.PLUGIN_ENV: plugin, **env,
+               "PYTHONPATH": os.pathsep.join(filter(None, [str(pathlib.Path(__file__).parent),
+                                                           os.environ.get("PYTHONPATH")]))}
+        with open(log, "wb") as err:
+            child = subprocess.run([sys.executable, "-m", "curious_bench.cli", *argv],
+                                   stdout=subprocess.DEVNULL, stderr=err, env=env, timeout=900)
+        return child.returncode
+
+    return run

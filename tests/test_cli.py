@@ -8,7 +8,6 @@ the subprocess, makes reruns of this file fast).
 
 import dataclasses
 import os
-import pathlib
 import signal
 import sqlite3
 import subprocess
@@ -39,26 +38,18 @@ def _finished(store_path, status="finished"):
         return {}
 
 
-def _run_and_signal_after_first_cell(argv, log, name="KILL"):
-    """Run `curious-bench run` in a child that sends itself SIG`name` right after the store
-    commits its first finished cell (tests/signal_after_first_cell.py, loaded as an agent
-    plug-in module); its stderr goes to `log`, a file, so a full pipe can never block it."""
-    env = {**os.environ, agents.PLUGIN_ENV: "signal_after_first_cell",
-           "CURIOUS_BENCH_TEST_SIGNAL": name,
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(pathlib.Path(__file__).parent),
-                                                       os.environ.get("PYTHONPATH")]))}
-    with open(log, "wb") as err:
-        child = subprocess.run([sys.executable, "-m", "curious_bench.cli", *argv],
-                               stdout=subprocess.DEVNULL, stderr=err, env=env, timeout=900)
-    return child.returncode
+def _signal_after_first_cell(cli_child, argv, log, name="KILL"):
+    """`curious-bench ARGV` in a child that sends itself SIG`name` right after the store
+    commits its first finished cell (tests/signal_after_first_cell.py)."""
+    return cli_child(argv, log, "signal_after_first_cell", CURIOUS_BENCH_TEST_SIGNAL=name)
 
 
 @pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
+def smoke_run(tmp_path_factory, cli_child):
     root = tmp_path_factory.mktemp("smoke")
     store, work = root / "results.sqlite", root / "work"
     argv = ["run", "--protocol", "smoke", "--store", str(store), "--work-dir", str(work)]
-    code = _run_and_signal_after_first_cell(argv, root / "child.log")
+    code = _signal_after_first_cell(cli_child, argv, root / "child.log")
     log = (root / "child.log").read_text()[-2000:]
     assert code == -signal.SIGKILL, log
     before = _finished(store)
@@ -89,13 +80,14 @@ def test_kill_and_rerun_loses_nothing_and_duplicates_nothing(smoke_run):
 
 
 @pytest.mark.parametrize("name", ["INT", "TERM"])
-def test_a_signal_stops_the_run_with_one_line_and_a_rerun_finishes_it(tmp_path, name):
+def test_a_signal_stops_the_run_with_one_line_and_a_rerun_finishes_it(tmp_path, cli_child,
+                                                                      name):
     """Ctrl-C (SIGINT) or SIGTERM right after the first cell is stored: one line that says what
     finished, what resumes and how to rerun, no traceback, exit 128 + the signal; the store
     keeps the first cell, and a rerun finishes every trial exactly once."""
     store, work = tmp_path / "results.sqlite", tmp_path / "work"
     argv = ["run", "--protocol", "smoke", "--store", str(store), "--work-dir", str(work)]
-    code = _run_and_signal_after_first_cell(argv, tmp_path / "child.log", name)
+    code = _signal_after_first_cell(cli_child, argv, tmp_path / "child.log", name)
     log = (tmp_path / "child.log").read_text()
     assert code == 128 + signal.Signals["SIG" + name], log
     assert "Traceback" not in log, log

@@ -4,40 +4,25 @@ one line and exit 130 / 143, with no traceback and no native crash at exit, the 
 being written is finished (no orbax temporary folder is left) and a rerun resumes from it.
 The stop points are exact (tests/signal_mid_cell.py), not races."""
 
-import os
-import pathlib
 import signal
-import subprocess
-import sys
 
 import pytest
 
 from curious_bench import cli
-from curious_bench.baselines import agents
 
 # A tiny Fetch cell: the smoke budget on Reach alone, 2 seeds, 2 epochs.
 ARGV = ["run", "--protocol", "smoke", "--task", "ModularFetch-1A-v2", "--agent", "muvfa-random",
         "--n-epochs", "2"]
 
 
-def _run(argv, log, name: str, at: str) -> int:
-    env = {**os.environ, agents.PLUGIN_ENV: "signal_mid_cell",
-           "CURIOUS_BENCH_TEST_SIGNAL": name, "CURIOUS_BENCH_TEST_SIGNAL_AT": at,
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(pathlib.Path(__file__).parent),
-                                                       os.environ.get("PYTHONPATH")]))}
-    with open(log, "wb") as err:
-        child = subprocess.run([sys.executable, "-m", "curious_bench.cli", *argv],
-                               stdout=subprocess.DEVNULL, stderr=err, env=env, timeout=900)
-    return child.returncode
-
-
 @pytest.mark.parametrize("backend, name, at", [
     ("c", "TERM", "callback"), ("c", "INT", "checkpoint"),
     ("mjx", "TERM", "checkpoint"), ("mjx", "INT", "chunk")])
-def test_a_signal_inside_a_cell_stops_it_cleanly(tmp_path, backend, name, at):
+def test_a_signal_inside_a_cell_stops_it_cleanly(tmp_path, cli_child, backend, name, at):
     store, work = tmp_path / "results.sqlite", tmp_path / "work"
     argv = [*ARGV, "--backend", backend, "--store", str(store), "--work-dir", str(work)]
-    code = _run(argv, tmp_path / "child.log", name, at)
+    code = cli_child(argv, tmp_path / "child.log", "signal_mid_cell",
+                     CURIOUS_BENCH_TEST_SIGNAL=name, CURIOUS_BENCH_TEST_SIGNAL_AT=at)
     log = (tmp_path / "child.log").read_text()
     assert code == 128 + signal.Signals["SIG" + name], log[-3000:]
     for crash in ("Traceback", "Segmentation fault", "BLAS", "ERROR:absl"):
