@@ -16,7 +16,8 @@ nav:
   - Results:
       - Reading the results: results.md
       - "quick leaderboard": leaderboard/quick/leaderboard.md
-      - "allocation leaderboard": leaderboard/allocation/leaderboard.md
+      - "allocation v2 leaderboard": leaderboard/allocation-v2/leaderboard.md
+      - "allocation v1 leaderboard": leaderboard/allocation/leaderboard.md
       - "develop leaderboard": leaderboard/develop/leaderboard.md
       - "Scaling study (reduced): results": leaderboard/scaling/reduced/results.md
       - "Scaling study (reduced): cost": leaderboard/scaling/reduced/cost.md
