@@ -48,15 +48,16 @@ def success_per_module(config: tasks.TaskConfig, episodes: int, seed: int) -> di
 
 def markdown_table(path: pathlib.Path) -> str:
     """The table in docs/tasks.md: one row per recorded run of this script."""
-    rows = ["| timestep x substeps | solver / line-search iterations | impratio | task options "
-            "| starts (seed) | reach | push | pick&place | stack | lifted cube left the grasp "
-            "(push, pick&place) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    rows = ["| physics | timestep x substeps | solver / line-search iterations | impratio | "
+            "task options | starts (seed) | reach | push | pick&place | stack | lifted cube left "
+            "the grasp (push, pick&place) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for line in path.read_text().splitlines():
         r = json.loads(line)
         ph, ok = r["physics"], r["success"]
         dropped = r["episodes_where_a_lifted_cube_left_the_grasp"]
         rows.append(
-            f"| {ph['timestep']} x {ph['n_substeps']} | {ph['solver_iterations']} / "
+            f"| {r.get('backend', 'mjx')} | {ph['timestep']} x {ph['n_substeps']} | "
+            f"{ph['solver_iterations']} / "
             f"{ph['ls_iterations']} | {ph['impratio']} | "
             f"{', '.join(f'{k} {v}' for k, v in r.get('task_options', {}).items()) or 'ours'} | "
             f"{r['episodes']} ({r['seed']}) | "
@@ -79,6 +80,8 @@ class Args:
     """frictional-to-normal impedance ratio"""
     original: tuple[OriginalOption, ...] = ()
     """task options set to the original code's value (TaskConfig)"""
+    backend: Literal["mjx", "c"] = "mjx"
+    """the physics backend (tasks/physics.py)"""
     episodes: int = 32
     """scripted episodes (starts) per module"""
     seed: int = 0
@@ -106,10 +109,13 @@ def run(args: Args) -> None:
         return
     physics = args.physics()
     options = {name: ORIGINAL_SETTINGS[name] for name in args.original}
-    config = dataclasses.replace(tasks.paper_task(0), physics=physics, **options)
+    config = dataclasses.replace(tasks.paper_task(0), physics=physics, backend=args.backend,
+                                 **options)
     result = success_per_module(config, args.episodes, args.seed)
     record = {"physics": dataclasses.asdict(physics), **({"task_options": options} if options
-                                                         else {}), "episodes": args.episodes,
+                                                         else {}),
+              **({"backend": args.backend} if args.backend != "mjx" else {}),
+              "episodes": args.episodes,
               "seed": args.seed, **result, "device": provenance.device_description(),
               "versions": provenance.library_versions(), "date": datetime.date.today().isoformat()}
     print(json.dumps(record))

@@ -34,7 +34,12 @@ def test_scripted_controller_solves_module(backend_env, scripted_rollouts, name)
     assert success.mean() >= 0.9, f"{name}: final-step success {success.mean():.2f}"
 
 
-def test_lifted_cube_stays_between_fingers(backend_env, scripted_rollouts):
+def test_lifted_cube_stays_between_fingers(backend_env, scripted_rollouts, request):
+    if backend_env.backend == "c":  # a known difference, kept visible: strict, so a fix shows
+        request.applymarker(pytest.mark.xfail(strict=True, reason=(
+            "on MuJoCo's C engine a lifted cube slips out of the grasp in about 5 % of scripted "
+            "carries at the -v2 physics (7 of 128, leaderboard/benchmarks/"
+            "scripted_settings.jsonl); MJX holds it")))
     paper_env = backend_env
     module = paper_env.config.module_names.index("pickplace0")
     _, (cube, grip, fingers) = scripted_rollouts[module]

@@ -49,7 +49,7 @@ def test_every_version_keeps_its_ids_and_only_the_physics_differs():
 @pytest.mark.parametrize("stem, record", [
     ("Push0", "learnability_push0.json"), ("PickPlace0", "learnability_pickplace0.json"),
     ("PickPlace0T50", "learnability_pickplace0_table50.json")])
-def test_single_module_tasks_are_the_learnability_records_tasks(stem, record):
+def test_single_module_tasks_are_the_learnability_records_tasks(stem, record, benchmark_script):
     """The registered single-module tasks are the tasks the legacy learnability records ran on
     (their JSON holds the TaskConfig's repr of its day, without the fields added since), so new
     runs of them continue those records."""
@@ -58,9 +58,11 @@ def test_single_module_tasks_are_the_learnability_records_tasks(stem, record):
 
     from curious_bench.core.identity import identity_repr
 
+    importer = benchmark_script("import_legacy_records", "tools")
     path = pathlib.Path(__file__).parents[1] / "leaderboard" / "legacy" / "learnability" / record
     config = tasks.task_config(tasks.fetch_id(stem))
-    assert json.loads(path.read_text())["task"] in (repr(config), identity_repr(config))
+    assert json.loads(path.read_text())["task"] in (importer.record_repr(config),
+                                                    identity_repr(config))
 
 
 def test_impossible_physics_settings_raise_value_error():
