@@ -92,7 +92,7 @@ class LearnerPreset:
 _PRESETS: Registry[LearnerPreset] = Registry("learner preset")
 ORIGINAL_LEARNER = _PRESETS.register("original", LearnerPreset(
     "original", "the SPEC's learner: 3 x 256 hidden units, the budget's batch"))
-# The learner-efficiency study's winner (issue 25; leaderboard/learnability/README.md, rows
+# The learner-efficiency study's winner (leaderboard/learnability/README.md, rows
 # legacy-w128_b256_r13*): Push(cube 0) alone to a mean of 0.90 over 3 seeds at 1.33e7
 # sample-updates per seed, 12.8 sample-updates per env step (40 updates at batch 256 per 16
 # episodes of 50 steps).

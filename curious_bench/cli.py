@@ -135,10 +135,10 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
 
     Args:
         protocol: allocation (the default benchmark: module selection on Reach among 15
-            distractors, 10 seeds, on MuJoCo's C engine), quick (every
-            reference agent on two tasks, 5 seeds: about 50 minutes), develop (Reach, Push of
-            2 cubes and 4 distractors, 10 seeds: about 2.4 hours per agent), smoke (CI, a
-            minute), paper (SPEC budget) or a scaling-* study.
+            distractors, 10 seeds, on MuJoCo's C engine), quick (every reference agent on
+            two tasks, 5 seeds), develop (Reach, Push of 2 cubes and 4 distractors, 10 seeds),
+            smoke (CI), paper (SPEC budget) or a scaling-* study; `curious-bench list` gives
+            each one's budget, and docs/running.md its measured cost.
         task: only these task ids (default: the protocol's).
         agent: only these agents, registered ones of any kind (default: the protocol's: every
             registered agent, or the reference agents and plug-ins for quick (four), allocation

@@ -63,14 +63,14 @@ BUDGETS: dict[str, TrainConfig] = {
     # seed, every episode kept. Sized from `tier_summary` before any run of it.
     "allocation": TrainConfig(n_envs=256, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                               batch_size=256, buffer_episodes=12_800, n_eval=20),
-    # The allocation scaling study v1 (issue 26): allocation v1's totals (640 000 env steps and
+    # The allocation scaling study v1: allocation v1's totals (640 000 env steps and
     # 1.54 M sample-updates per seed, the same 2.4 sample-updates per env step) in 40 epochs of
     # 16 000 env steps instead of 10 of 64 000, so that a time to 0.9 near allocation's median
     # (352-448k) is resolved to about 4 %. Per env step every module gets the same
     # self-evaluations as in allocation (2 per epoch at 16 modules).
     "scaling-allocation": TrainConfig(n_envs=64, n_epochs=40, cycles_per_epoch=5, n_updates=30,
                                       batch_size=256, buffer_episodes=12_800, n_eval=20),
-    # develop v1 (issue 25): the `small` learner preset (3 x 128, batch 256, 40 updates per 16
+    # develop v1: the `small` learner preset (3 x 128, batch 256, 40 updates per 16
     # episodes: 12.8 sample-updates per env step) on R2P4D, 1.6 M env steps and 2.05e7
     # sample-updates per seed in 40 epochs of 40 000 env steps (a time to 0.5 near 1 M is known
     # to 4 %). Measured on 2 cores: 430 us per seed and env step with 4 seeds vmapped, 490 with
@@ -397,7 +397,7 @@ def _protocols() -> dict[str, Protocol]:
                                backend="c",
                                primary=PrimaryMeasure(("reach",), 0.9, "curious",
                                                       DEFAULT_BASELINE, alpha=0.01)),
-        # Cube modules on a CPU (issue 25): Reach, Push of 2 cubes and 4 distractor modules with
+        # Cube modules on a CPU: Reach, Push of 2 cubes and 4 distractor modules with
         # the small learner preset. Pre-registered before its first cell ran
         # (notes/2026-12-18-develop.md): primary measure the env steps until the mean eval
         # success of push0 and push1 first reaches 0.5, per seed, censored at the budget;
@@ -413,7 +413,7 @@ def _protocols() -> dict[str, Protocol]:
                             primary=PrimaryMeasure(("push0", "push1"), 0.5, "curious",
                                                    "muvfa-random", alpha=0.01),
                             seed_groups=((0, 1, 2, 3), (4, 5, 6, 7), (8, 9))),
-        # One module alone (issue 28: learnability runs through the runner into a store): is
+        # One module alone (learnability runs through the runner into a store): is
         # it learnable at this budget, and at what cost (`curious-bench learnability`)?
         "learnability": Protocol("learnability", 1, "one cube module alone at the original's "
                                  "learner budget (batch 4 864): Push, and Pick&Place with half "

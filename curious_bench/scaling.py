@@ -1,4 +1,4 @@
-"""The scaling study: results and cost against the number of modules (SPEC §3, issue 6).
+"""The scaling study: results and cost against the number of modules (SPEC §3).
 
 Two series of registered tasks, each point one task id:
   distractors  a base task plus d distractor modules: ModularFetch-4M{d}D-v2 (the paper's 4
