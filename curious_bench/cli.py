@@ -338,6 +338,9 @@ def list_() -> None:
               f"{b.n_eval} eval rollouts"
               + f"; physics {', '.join(p.backends)}"
               + (f"; learner preset {p.learner}" if p.learner != "original" else "")
+              + (f"; fault on {p.perturbation.module}'s sensor after "
+                 f"{p.perturbation.after_epochs} epochs ({p.fault_env_steps:,} env steps), "
+                 f"offset {p.perturbation.offset} m" if p.perturbation else "")
               + (f"; primary measure {p.primary.name}, {p.primary.agent} vs "
                  f"{p.primary.baseline}" if p.primary else ""))
 

@@ -232,11 +232,14 @@ def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
         measure = registered_primary(row.protocol, row.version)
         if measure is None or key not in groups:
             continue
-        mine = stats.seeds_time_to_competence(groups[key], measure.modules, measure.threshold)
+        since = get_protocol(row.protocol).fault_env_steps if measure.since_fault else 0
+        mine = stats.seeds_time_to_competence(groups[key], measure.modules, measure.threshold,
+                                              since)
         row.primary, row.primary_time = measure.name, stats.median_time(*mine)
         base = groups.get(key._replace(agent=measure.baseline))
         if row.agent == measure.agent and base is not None:
-            theirs = stats.seeds_time_to_competence(base, measure.modules, measure.threshold)
+            theirs = stats.seeds_time_to_competence(base, measure.modules, measure.threshold,
+                                                    since)
             row.primary_p = stats.time_pvalues(*mine, *theirs)
             declared = set(get_protocol(row.protocol).seeds)
             row.primary_complete = (finished(key) == declared

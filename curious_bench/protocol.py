@@ -10,6 +10,8 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
     allocation  Reach among 15 distractors with 8 self-evaluations per module and epoch: does
            selection put the updates where the learnable module is (finding 2); 10 seeds
     develop  cube modules on a CPU: Reach, Push of 2 cubes and 4 distractors, small learner
+    perturbation  allocation's task with a fault on Reach's sensor once it is mastered: does
+           selection re-focus and recover sooner (finding 5); 10 seeds
     learnability, learnability-small  one cube module alone, to 0.9 (the budget's stop_at)
     paper  SPEC §3: 10 seeds at the original budget, batch 4 864 (GPU or cluster)
     paper-perturbation  paper on 4M with a sensory fault on cube 0 after 250 epochs (finding 5)
@@ -70,6 +72,13 @@ BUDGETS: dict[str, TrainConfig] = {
     # self-evaluations as in allocation (2 per epoch at 16 modules).
     "scaling-allocation": TrainConfig(n_envs=64, n_epochs=40, cycles_per_epoch=5, n_updates=30,
                                       batch_size=256, buffer_episodes=12_800, n_eval=20),
+    # perturbation v1: allocation's rates (2.4 sample-updates per env step, 20 evaluation
+    # episodes, 12 800 episodes kept) in epochs of 32 000 env steps, so that a recovery is
+    # resolved to 32 000: 64 epochs, 2.048 M env steps per seed. Its fault comes after 24
+    # epochs (768 000), 320 000 past the slowest seed of allocation v2 to Reach 0.9, and
+    # leaves 40 epochs, twice the replay buffer's turnover of 20, to relearn.
+    "perturbation": TrainConfig(n_envs=128, n_epochs=64, cycles_per_epoch=5, n_updates=60,
+                                batch_size=256, buffer_episodes=12_800, n_eval=20),
     # develop v1: the `small` learner preset (3 x 128, batch 256, 40 updates per 16
     # episodes: 12.8 sample-updates per env step) on R2P4D, 1.6 M env steps and 2.05e7
     # sample-updates per seed in 40 epochs of 40 000 env steps (a time to 0.5 near 1 M is known
@@ -161,19 +170,23 @@ class PrimaryMeasure:
     success of `modules` first reaches `threshold` (censored at the budget); `agent` earlier
     than `baseline` by the one-tailed exact Mann-Whitney U test (`stats.time_pvalues`: a
     censored time is later than every observed one), significant at p < `alpha`, looked at
-    once. The leaderboard reports it on the rows of its protocol and version."""
+    once. The leaderboard reports it on the rows of its protocol and version. `since_fault`:
+    the time counts from the protocol's sensory fault (`Protocol.fault_env_steps`), and only
+    evaluations after it count (a recovery, censored at the budget less the fault)."""
 
     modules: tuple[str, ...]
     threshold: float
     agent: str
     baseline: str
     alpha: float = 0.01
+    since_fault: bool = False
 
     @property
     def name(self) -> str:
         modules = (self.modules[0] if len(self.modules) == 1
                    else f"mean of {', '.join(self.modules)}")
-        return f"t{round(100 * self.threshold)}({modules})"
+        return (f"t{round(100 * self.threshold)}({modules})"
+                + (" after the fault" if self.since_fault else ""))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -219,6 +232,17 @@ class Protocol:
                 if missing:
                     raise UserError(f"protocol {self.name!r}: its primary measure names modules "
                                      f"{sorted(missing)} that {task} does not have")
+            if self.primary.since_fault and self.perturbation is None:
+                raise UserError(f"protocol {self.name!r}: its primary measure counts from a "
+                                 "fault, and it has no perturbation")
+
+    @property
+    def fault_env_steps(self) -> int:
+        """Training env steps per seed before its sensory fault starts (0: no fault)."""
+        if self.perturbation is None:
+            return 0
+        return (self.perturbation.after_epochs * self.train.cycles_per_epoch * self.train.n_envs
+                * tasks.task_config(self.tasks[0]).episode_length)
 
     @property
     def backends(self) -> tuple[str, ...]:
@@ -315,6 +339,7 @@ class CellSpec:
 QUICK_AGENTS = ("curious", "muvfa-random", "her-flat", "inverse-competence")
 DEVELOP_AGENTS = ("curious", "muvfa-random", "her-flat")
 ALLOCATION_AGENTS = ("curious", "muvfa-random", "inverse-competence")  # the selecting ones
+PERTURBATION_AGENTS = ("curious", "muvfa-random")
 
 
 def scaling_study(name: str, version: int, description: str, points: tuple[Point, ...],
@@ -413,6 +438,26 @@ def _protocols() -> dict[str, Protocol]:
                             primary=PrimaryMeasure(("push0", "push1"), 0.5, "curious",
                                                    "muvfa-random", alpha=0.01),
                             seed_groups=((0, 1, 2, 3), (4, 5, 6, 7), (8, 9))),
+        # Finding 5 on a CPU: Reach among 15 distractors on the C backend; once Reach is
+        # mastered, the agent perceives its gripper 10 cm off in x and y (14 cm, far past
+        # Reach's 5 cm tolerance) for the rest of the run. Pre-registered before its first
+        # cell ran (notes/2026-12-22-perturbation.md): primary measure Reach's env steps from
+        # the fault until its eval success through the faulty sensor first reaches 0.9, per
+        # seed, censored at the budget; curious earlier than muvfa-random by the one-tailed
+        # exact Mann-Whitney U test at alpha 0.01; one look, once both agents' 10 seeds have
+        # finished. Seeds 0-9 as two 5-seed cells; every checkpoint holds 2.3 GB of replay, so
+        # a chunk is 8 epochs.
+        "perturbation": Protocol("perturbation", 1, "finding 5 on a CPU: Reach among 15 "
+                                 "distractors on MuJoCo's C engine, its gripper sensor 14 cm "
+                                 "off once Reach is mastered; time to recover, 10 seeds",
+                                 (tasks.fetch_id("1A15D"),), PERTURBATION_AGENTS + users,
+                                 tuple(range(10)), BUDGETS["perturbation"], chunk_epochs=8,
+                                 perturbation=SensorPerturbation("reach", 24, (0.1, 0.1, 0.0)),
+                                 seed_groups=(tuple(range(5)), tuple(range(5, 10))),
+                                 backend="c",
+                                 primary=PrimaryMeasure(("reach",), 0.9, "curious",
+                                                        DEFAULT_BASELINE, alpha=0.01,
+                                                        since_fault=True)),
         # One module alone (learnability runs through the runner into a store): is
         # it learnable at this budget, and at what cost (`curious-bench learnability`)?
         "learnability": Protocol("learnability", 1, "one cube module alone at the original's "

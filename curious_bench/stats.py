@@ -209,12 +209,14 @@ def time_to_competence(success, env_steps, threshold: float) -> Censored:
     return Censored(steps, ~hit & np.isfinite(steps))
 
 
-def seeds_time_to_competence(trials, module: str | tuple[str, ...],
-                             threshold: float) -> Censored:
+def seeds_time_to_competence(trials, module: str | tuple[str, ...], threshold: float,
+                             since: float = 0) -> Censored:
     """Per trial (seed): env steps until `module`'s eval success first reached `threshold`,
     censored at its budget; NaN for a trial whose task has no such module. A tuple of modules
-    means the mean of their eval successes, epoch by epoch. `trials` are `store.Trial`s
-    (anything with `module_names` and `epochs["eval_success"]`, `["env_steps"]`)."""
+    means the mean of their eval successes, epoch by epoch. `since`: count env steps from
+    there, over the epochs that end after it only (a recovery from a fault at `since`).
+    `trials` are `store.Trial`s (anything with `module_names` and `epochs["eval_success"]`,
+    `["env_steps"]`)."""
     group = (module,) if isinstance(module, str) else tuple(module)
     steps, censored = [], []
     for t in trials:
@@ -223,8 +225,13 @@ def seeds_time_to_competence(trials, module: str | tuple[str, ...],
             censored.append(False)
             continue
         columns = [t.module_names.index(m) for m in group]
-        curve = t.epochs["eval_success"][:, columns].mean(axis=1, keepdims=True)
-        c = time_to_competence(curve, t.epochs["env_steps"], threshold)
+        after = t.epochs["env_steps"] > since
+        curve = t.epochs["eval_success"][after][:, columns].mean(axis=1, keepdims=True)
+        if not after.any():  # the run ended before the fault: no time, not a censored one
+            steps.append(np.nan)
+            censored.append(False)
+            continue
+        c = time_to_competence(curve, t.epochs["env_steps"][after] - since, threshold)
         steps.append(float(c.steps[0]))
         censored.append(bool(c.censored[0]))
     return Censored(np.asarray(steps), np.asarray(censored))

@@ -1,13 +1,17 @@
 """Protocols as data and the identity of trials."""
 
 import dataclasses
+import pathlib
 
+import numpy as np
 import pytest
 
 from curious_bench import protocol as proto
 from curious_bench.baselines import agents
 from curious_bench.core import identity
 from curious_bench.core.errors import UserError
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_every_protocol_runs_every_user_agent(monkeypatch):
@@ -29,7 +33,8 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
         assert "test-late-agent" in p.agents
         users = {a for a in agents.list_agents() if a not in agents.SHIPPED}
         reference = {"quick": proto.QUICK_AGENTS, "allocation": proto.ALLOCATION_AGENTS,
-                     "develop": proto.DEVELOP_AGENTS}
+                     "develop": proto.DEVELOP_AGENTS,
+                     "perturbation": proto.PERTURBATION_AGENTS}
         expected = ({*reference[name], *users} if name in reference
                     else set(agents.list_agents()))
         assert set(p.agents) == expected
@@ -186,6 +191,55 @@ def test_perturbation_protocol_validates_and_only_it_carries_a_perturbation_in_i
     with pytest.raises(ValueError, match="does not have"):
         dataclasses.replace(cell, perturbation=dataclasses.replace(p.perturbation,
                                                                    module="push5"))
+
+
+def test_perturbation_v1_faults_reach_after_allocation_v2s_slowest_mastery_with_room_after():
+    from curious_bench import stats, store, tasks
+
+    p = proto.get_protocol("perturbation")
+    allocation = proto.get_protocol("allocation")
+    assert p.tasks == allocation.tasks and p.backends == ("c",) and len(p.seeds) == 10
+    assert p.primary.since_fault and p.primary.modules == ("reach",)
+    assert stats.min_pvalue(10, 10) < p.primary.alpha
+    assert p.perturbation.module == "reach"
+    assert np.linalg.norm(p.perturbation.offset) > 2 * 0.05  # past Reach's 5 cm tolerance
+    # allocation's rates: sample-updates per env step, evaluation episodes, episodes kept
+    n = len(tasks.task_config(p.tasks[0]).modules)
+    tier, alloc = proto.tier_summary(p.train, n), proto.tier_summary(allocation.train, n)
+    assert tier["sample_updates_per_env_step"] == alloc["sample_updates_per_env_step"]
+    assert (p.train.n_eval, p.train.buffer_episodes) == (allocation.train.n_eval,
+                                                       allocation.train.buffer_episodes)
+    # The fault comes after every seed of allocation v2's store reached Reach 0.9.
+    with store.Store(ROOT / "leaderboard/allocation-v2/results.sqlite", create=False) as s:
+        trials = [t for t in s.trials(protocol="allocation")
+                  if t.meta["agent"] in proto.PERTURBATION_AGENTS]
+    t90 = stats.seeds_time_to_competence(trials, "reach", 0.9)
+    assert len(trials) >= 20 and not t90.censored.any()
+    assert p.fault_env_steps >= t90.steps.max() + 256_000
+    # after it, at least two buffer turnovers: the clean episodes leave, then room to relearn
+    per_epoch = p.train.n_envs * p.train.cycles_per_epoch
+    after = p.train.n_epochs - p.perturbation.after_epochs
+    assert after * per_epoch >= 2 * p.train.buffer_episodes
+
+
+def test_a_time_since_the_fault_counts_only_later_evaluations():
+    from curious_bench import stats
+
+    class T:
+        module_names = ("reach",)
+        def __init__(self, curve):
+            self.epochs = {"eval_success": np.asarray(curve, float)[:, None],
+                           "env_steps": np.arange(1, len(curve) + 1) * 10}
+
+    # faulted after epoch 2 (env step 20): the mastered epochs before it do not count
+    c = stats.seeds_time_to_competence([T([1, 1, 0, 0.5, 0.95, 1]), T([1, 1, 0, 0, 0, 0])],
+                                       "reach", 0.9, since=20)
+    assert c.steps.tolist() == [30, 40] and c.censored.tolist() == [False, True]
+    assert np.isnan(stats.seeds_time_to_competence([T([1, 1])], "reach", 0.9, since=20).steps[0])
+    with pytest.raises(UserError, match="no perturbation"):
+        dataclasses.replace(proto.get_protocol("allocation"),
+                            primary=proto.PrimaryMeasure(("reach",), 0.9, "curious",
+                                                         "muvfa-random", since_fault=True))
 
 
 # Golden ids: these literals must never change without a bump of proto.IDENTITY_VERSION, or
