@@ -5,6 +5,8 @@
 - `module_curves`: one run's per-module evaluation success, competence, LP and selection
   probability over epochs, in the style of the appendix's Fig. 2.
 - `developmental`: the same over seeds (their mean), one column per agent, against env steps.
+- `around_fault`: one module's eval success, LP and selection probability around a sensory
+  fault, one column per agent, each seed faint and their mean bold.
 """
 
 from __future__ import annotations
@@ -111,6 +113,44 @@ def developmental(groups: dict[str, list[Trial]], title: str, path: pathlib.Path
             for name, curve in _module_lines(mean, trials[0].module_names, trials[0].achievable):
                 ax.plot(steps, curve, label=name)
             ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return save_figure(fig, path)
+
+
+def around_fault(groups: dict[str, list[Trial]], module: str, fault_steps: float, title: str,
+                 path: pathlib.Path):
+    """`module`'s eval success, LP and selection probability against env steps, one column per
+    agent (`groups`: agent -> its seeds' trials): each seed faint, their mean bold, the fault
+    a dashed line."""
+    rows = len(DEVELOPMENT_PANELS)
+    fig, axes = plt.subplots(rows, len(groups), squeeze=False, sharex=True, sharey="row",
+                             figsize=(4.6 * len(groups), 2.5 * rows))
+    for column, (agent, trials) in enumerate(groups.items()):
+        color = f"C{column}"
+        for row, (key, label) in enumerate(DEVELOPMENT_PANELS):
+            ax = axes[row, column]
+            ax.grid(alpha=0.3)
+            ax.axvline(fault_steps, color="k", ls="--", lw=1)
+            if row == 0:
+                ax.set_title(f"{agent} ({len(trials)} seeds)", fontsize=10)
+            if column == 0:
+                ax.set_ylabel(f"{module}: {label}")
+            if row == rows - 1:
+                ax.set_xlabel("training env steps (dashed: the fault)")
+            runs = [t.epochs.get(key) for t in trials]
+            if any(r is None for r in runs):
+                ax.text(0.5, 0.5, "not recorded by this agent", ha="center", va="center",
+                        transform=ax.transAxes, fontsize=9, color="gray")
+                continue
+            m = trials[0].module_names.index(module)
+            steps = trials[0].epochs["env_steps"]
+            curves = np.stack([r[:, m] for r in runs])
+            for curve in curves:
+                ax.plot(steps, curve, color=color, alpha=0.2, lw=0.8)
+            ax.plot(steps, curves.mean(0), color=color, lw=2, label="mean of seeds")
+            if key != "lp":  # a probability: on one scale for every agent
+                ax.set_ylim(-0.02, 1.02)
+    axes[0, 0].legend(fontsize=8, loc="lower right")
     fig.suptitle(title, fontsize=10)
     return save_figure(fig, path)
 

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from curious_bench import figures, stats
+from curious_bench import fault, figures, stats
 from curious_bench.core.errors import UserError
 from curious_bench.protocol import (
     DEFAULT_BASELINE,
@@ -604,6 +604,12 @@ def _figures(groups: dict[Key, list[Trial]], out_dir: pathlib.Path) -> list[tupl
             name = f"figures/{run_name}_{task}_development.png"
             figures.developmental(dict(sorted(agents.items())), label, out_dir / name)
             images.append((f"{label}: per module, mean over seeds", name))
+        spot = fault.fault_of(next(iter(agents.values()))[0])
+        if spot is not None:
+            name = f"figures/{run_name}_{task}_fault.png"
+            figures.around_fault(dict(sorted(agents.items())), spot.module, spot.env_steps,
+                                 label, out_dir / name)
+            images.append((f"{label}: around the fault on {spot.module}", name))
         for agent, seeds in sorted(agents.items()):
             run = seeds[0]
             name = f"figures/{run_name}_{task}_{agent}_seed{run.meta['seed']}_modules.png"
@@ -695,6 +701,71 @@ def selection_markdown(groups: dict[Key, list[Trial]]) -> list[str]:
     return lines
 
 
+def _faulted_tasks(groups: dict[Key, list[Trial]]):
+    """(protocol, version, budget, task) of each protocol's latest version whose trials ran
+    with a sensory fault, with the fault and its agents' trials."""
+    for where, agents in _latest_tasks(groups):
+        first = fault.fault_of(next(iter(agents.values()))[0])
+        if first is not None:
+            yield where, first, agents
+
+
+def fault_markdown(groups: dict[Key, list[Trial]], baseline: str) -> list[str]:
+    """Per faulted task: each agent's medians over seeds of the faulted module's records
+    around the fault, then each agent's one-tailed tests against `baseline`."""
+    lines = []
+    for where, spot, agents in _faulted_tasks(groups):
+        summaries = {a: fault.summarize(a, ts, spot) for a, ts in sorted(agents.items())}
+        header = ["agent", "seeds", "at 0.9 before", "success before / after", "t50 after",
+                  "t90 after", "mean success after", "selection before / after",
+                  "selection doubled after", "LP at / max after"]
+        cells = []
+        for agent, s in summaries.items():
+            m = s.measures
+            med = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else math.nan
+                   for k, v in m.items()}
+            doubled = m.get("doubled", np.array([np.nan]))
+            reachable = np.isfinite(doubled)
+            cells.append([
+                agent, str(s.seeds), f"{int((m['before'] >= 0.9).sum())}/{s.seeds}",
+                f"{med['before']:.2f} / {med['after']:.2f}",
+                *(stats.format_time(*stats.median_time(*s.recovery[h]))
+                  for h in stats.COMPETENCE_THRESHOLDS),
+                f"{med['mean_after']:.2f}",
+                (f"{med['share_before']:.2f} / {med['share_after']:.2f}"
+                 if "share_after" in med else "not recorded"),
+                (stats.format_time(*stats.median_time(doubled[reachable],
+                                                      m["doubled_censored"][reachable] > 0))
+                 + (f" ({int(reachable.sum())} seeds)" if reachable.sum() < s.seeds else "")
+                 if reachable.any() else "unattainable (twice its share exceeds 1)"
+                 if "doubled" in m else "not recorded"),
+                (f"{med['lp_at']:.3f} / {med['lp_max_after']:.3f}" if "lp_at" in med
+                 else "not recorded")])
+        lines += [f"### {_where(where)}", "",
+                  f"Fault on `{spot.module}`'s sensor after epoch {spot.epoch} "
+                  f"({spot.env_steps:,.0f} env steps per seed). Medians over seeds; times in "
+                  "env steps from the fault (`>`: censored at the budget).", "",
+                  *markdown_table(header, cells), ""]
+        if baseline in summaries:
+            for agent, s in summaries.items():
+                if agent == baseline:
+                    continue
+                ps = fault.comparisons(s, summaries[baseline])
+                lines.append(f"- `{agent}` against `{baseline}`, one-tailed exact Mann-Whitney "
+                             "p that it does better: " + "; ".join(
+                                 f"{name} {p:.2g}" for name, p in ps.items()
+                                 if np.isfinite(p)) + ".")
+            lines.append("")
+    if lines:
+        lines = ["## Around the fault", "",
+                 "The faulted module's eval success through the faulty sensor, the share of "
+                 f"rollouts selection gave it (mean of the {fault.WINDOW} epochs before / "
+                 f"after the fault) and its learning progress (SPEC finding 5). Uncorrected, "
+                 "except where the protocol pre-registered a primary measure (above).", "",
+                 *lines]
+    return lines
+
+
 def _selection(trial: Trial, achievable: np.ndarray, others: np.ndarray) -> list[np.ndarray]:
     """Per epoch: each achievable module's selection probability, then the distractors' sum."""
     probs = trial.epochs["selector_probs"]
@@ -725,7 +796,8 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
     paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
              "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}
     paths["md"].write_text(to_markdown(rows, baseline, images,
-                                       order_markdown(groups) + selection_markdown(groups)))
+                                       order_markdown(groups) + selection_markdown(groups)
+                                       + fault_markdown(groups, baseline)))
     paths["csv"].write_text(to_csv(rows))
     paths["html"].write_text(to_html(rows, baseline, images))
     paths["records"].write_text(records_csv(trials))

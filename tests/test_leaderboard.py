@@ -336,3 +336,54 @@ def test_a_headline_cell_with_fewer_seeds_than_its_task_label_says_how_many(stor
     ((label, (mine, theirs)),) = headline.rows
     assert "3 seeds" in label and headline.agents == ["curious", "muvfa-random"]
     assert theirs[-1] == "2 seeds" and not any("seeds" in part for part in mine)
+
+
+def _faulted(store, agent, seed, reach, probs, lp, after_epochs=2):
+    """A finished trial on reach + distract0 whose config faults reach after `after_epochs`."""
+    tid = f"fault-{agent}-{seed}"
+    n = len(reach)
+    config = {"train": proto.jsonable(BUDGET), "seed": seed,
+              "perturbation": {"module": "reach", "after_epochs": after_epochs,
+                               "offset": [0.1, 0.1, 0.0]}}
+    trial = dict(trial_id=tid, cell_id="c", protocol="smoke", protocol_version=1,
+                 task="PointPush-Standin-v1", agent=agent, seed=seed,
+                 config_json=json.dumps(config), n_epochs=n,
+                 module_names_json='["reach", "distract0"]', achievable_json="[true, false]",
+                 env_steps=100 * n, wall_time=1.0, device="1 x cpu:cpu")
+    epochs = [dict(trial_id=tid, epoch=e + 1, env_steps=100 * (e + 1), wall_time=1.0 + e,
+                   eval_success_mean=reach[e], eval_success_json=to_json([reach[e], np.nan]),
+                   selector_probs_json=to_json([probs[e], 1 - probs[e]]),
+                   lp_json=to_json([lp[e], 0.0]), metrics_json="{}") for e in range(n)]
+    store.write_results([trial], epochs)
+
+
+def test_around_the_fault_known_answer(store, tmp_path):
+    from curious_bench import fault
+
+    for seed in range(5):  # curious recovers in epoch 5 and re-focuses; random in epoch 6
+        _faulted(store, "curious", seed, [1, 1, 0, 0.5, 0.95, 1], [0.3, 0.3, 0.7, 0.8, 0.5, 0.4],
+                 [0.1, 0.0, 0.4, 0.3, 0.1, 0.0])
+        _faulted(store, "muvfa-random", seed, [1, 1, 0, 0, 0.5, 0.9], [0.6] * 6, [0.0] * 6)
+    groups = lb.group(store.trials())
+    trials = next(ts for k, ts in groups.items() if k.agent == "curious")
+    spot = fault.fault_of(trials[0])
+    assert spot == fault.Fault("reach", 2, 200.0)
+    m = fault.seed_measures(trials[0], spot)
+    assert (m["before"], m["after"], m["drop"]) == (1.0, 0.0, 1.0)
+    assert m["mean_after"] == pytest.approx(0.6125) and m["doubled"] == 100.0
+    assert m["share_before"] == pytest.approx(0.3) and m["lp_max_after"] == pytest.approx(0.4)
+    random = fault.seed_measures(next(ts for k, ts in groups.items()
+                                      if k.agent == "muvfa-random")[0], spot)
+    assert np.isnan(random["doubled"])  # twice 0.6 exceeds 1: no share can double it
+    s = {a: fault.summarize(a, ts, spot) for a, ts in
+         (("curious", trials), ("muvfa-random", groups[lb.key_of(trials[0])._replace(
+             agent="muvfa-random")]))}
+    assert s["curious"].recovery[0.9].steps.tolist() == [300.0] * 5
+    assert s["muvfa-random"].recovery[0.9].steps.tolist() == [400.0] * 5
+    ps = fault.comparisons(s["curious"], s["muvfa-random"])
+    assert ps["t90 after the fault"] == pytest.approx(stats.min_pvalue(5, 5))
+    text = "\n".join(lb.fault_markdown(groups, "muvfa-random"))
+    assert "## Around the fault" in text and "unattainable" in text and "5/5" in text
+    paths = lb.write(store.path, tmp_path / "out")
+    assert any(p.name.endswith("_fault.png") for p in (tmp_path / "out/figures").iterdir())
+    assert "Around the fault" in paths["md"].read_text()
