@@ -61,6 +61,14 @@ class Agent:
             out["learner"] = learners.to_dict(self.learner)
         return out
 
+    def with_window(self, window: int) -> "Agent":
+        """This agent with competence window `window` in its selector, where the selector has
+        one (`LearningProgress`, `Uniform`'s records, plug-ins with a `window` field)."""
+        if not any(f.name == "window" for f in dataclasses.fields(self.selector)):
+            return self
+        return dataclasses.replace(self, selector=dataclasses.replace(self.selector,
+                                                                      window=window))
+
     def learner_ops(self) -> learners.LearnerOps:
         """The learner's functions under this agent's hyperparameters."""
         return self.learner.build(self.ddpg)

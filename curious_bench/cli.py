@@ -338,6 +338,10 @@ def list_() -> None:
               f"{b.n_eval} eval rollouts"
               + f"; physics {', '.join(p.backends)}"
               + (f"; learner preset {p.learner}" if p.learner != "original" else "")
+              + ("; curious's LP window " + ", ".join(sorted({
+                  str(p.window(t, "curious") or agents.get("curious").selector.window)
+                  + (" (scaled to the budget)" if p.scale_window else "") for t in p.tasks}))
+                 if "curious" in p.agents else "")
               + (f"; fault on {p.perturbation.module}'s sensor after "
                  f"{p.perturbation.after_epochs} epochs ({p.fault_env_steps:,} env steps), "
                  f"offset {p.perturbation.offset} m" if p.perturbation else "")

@@ -113,6 +113,20 @@ BUDGETS: dict[str, TrainConfig] = {
 }
 
 
+# The paper's LP window as a time constant of its budget (SPEC §3): on 4M4D (8 modules), 950
+# episodes per epoch for 316 epochs with p_eval 0.1 give each module 3 752.5 self-evaluations
+# (they are drawn uniformly, whatever the selector), and its queue of 2 x 300 holds this share
+# of them: it fills after 16 % of the run.
+PAPER_QUEUE_SHARE = 2 * 300 / (0.1 * 950 * 316 / 8)
+
+
+def scaled_window(train: TrainConfig, n_modules: int, self_eval_p: float) -> int:
+    """The LP window l whose queue (2 l) holds the paper's share of a module's self-evaluations
+    in a run of budget `train`: the paper's time constant translated to this budget."""
+    per_module = self_eval_p * train.n_envs * train.cycles_per_epoch * train.n_epochs / n_modules
+    return max(1, round(PAPER_QUEUE_SHARE * per_module / 2))
+
+
 DEFAULT_BASELINE = "muvfa-random"  # the agent every mark compares against, unless told
 DISTRACTORS, ACHIEVABLE = "distractors", "achievable"
 STUDY_PREFIX = "scaling-"  # a study `reduced` is the protocol `scaling-reduced`
@@ -217,6 +231,9 @@ class Protocol:
     # The physics backend of its Fetch tasks (`tasks.physics.BACKENDS`); None: each task's own
     # (MJX). Part of every trial's identity where it is not MJX.
     backend: str | None = None
+    # Whether every self-evaluating agent's competence window is `scaled_window` of the budget
+    # (False: each agent's own, the paper's l = 300).
+    scale_window: bool = False
 
     def __post_init__(self):
         grouped = [s for g in self.seed_groups for s in g]
@@ -270,9 +287,17 @@ class Protocol:
         name = custom_name(self, train) if budget else self.name
         backend = backend or self.backend
         return [CellSpec(t, a, group, train, name, self.version, self.perturbation, self.learner,
-                         backend)
+                         backend, self.window(t, a, train))
                 for t in (tasks or self.tasks) for a in (agents or self.agents)
                 for group in self.vmapped(self.seeds if seeds is None else tuple(seeds))]
+
+    def window(self, task_id: str, agent: str, train: TrainConfig | None = None) -> int | None:
+        """The competence window this protocol gives `agent` on `task_id` (None: the agent's
+        own): `scaled_window` where it scales windows and the agent self-evaluates."""
+        p_eval = agent_registry.get(agent).self_eval_p
+        if not self.scale_window or p_eval == 0:
+            return None
+        return scaled_window(train or self.train, len(tasks.task_config(task_id).modules), p_eval)
 
     def vmapped(self, seeds: tuple[int, ...]) -> list[tuple[int, ...]]:
         """`seeds` as the cells that vmap them: one per seed group that has any of them, in the
@@ -314,6 +339,7 @@ class CellSpec:
     perturbation: SensorPerturbation | None = None
     learner: str = agent_registry.ORIGINAL_LEARNER.name  # the protocol's learner preset
     backend: str | None = None  # the physics backend (None: the task's own)
+    window: int | None = None  # the selector's competence window (None: the agent's own)
 
     def __post_init__(self):
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
@@ -332,8 +358,9 @@ class CellSpec:
     @property
     def agent(self) -> agent_registry.Agent:
         """The registered agent under the cell's learner preset: what the cell trains."""
-        return agent_registry.learner_preset(self.learner).apply(
+        agent = agent_registry.learner_preset(self.learner).apply(
             agent_registry.get(self.agent_name))
+        return agent if self.window is None else agent.with_window(self.window)
 
 
 QUICK_AGENTS = ("curious", "muvfa-random", "her-flat", "inverse-competence")
@@ -548,6 +575,14 @@ LEARNER_KEY = "learner_preset"  # a resolved config's learner preset, where not 
 def learner_of(config: dict) -> str:
     """The learner preset a stored resolved config ran with."""
     return config.get(LEARNER_KEY, agent_registry.ORIGINAL_LEARNER.name)
+
+
+def window_of(config: dict, agent: str) -> int | None:
+    """The competence window a stored resolved config gave its selector, where it is not the
+    registered agent's own (`CellSpec.window`)."""
+    stored = config.get("agent", {}).get("selector", {}).get("window")
+    own = getattr(agent_registry.get(agent).selector, "window", None)
+    return None if stored is None or stored == own else int(stored)
 
 
 def backend_of(config: dict) -> str:

@@ -14,7 +14,7 @@ import jax
 from curious_bench.baselines import checkpoint, train
 from curious_bench.baselines.train import SensorPerturbation, TrainConfig
 from curious_bench.core.errors import UserError
-from curious_bench.protocol import CellSpec, backend_of, cell_id, learner_of
+from curious_bench.protocol import CellSpec, backend_of, cell_id, learner_of, window_of
 from curious_bench.runner import seed_keys
 from curious_bench.store import Store
 
@@ -41,7 +41,8 @@ def cell_of_trial(store_path, trial: str) -> tuple[CellSpec, int]:
         fault["module"], fault["after_epochs"], tuple(fault["offset"]))
     cell = CellSpec(meta["task"], meta["agent"], seeds, TrainConfig(**budget), meta["protocol"],
                     meta["protocol_version"], perturbation,
-                    learner_of(config), backend_of(config))
+                    learner_of(config), backend_of(config),
+                    window_of(config, meta["agent"]))
     if cell_id(cell) != meta["cell_id"]:
         raise UserError(f"trial {trial!r}: its cell cannot be rebuilt (the task or agent "
                         "registry changed since it ran, or it ran before cells sorted their "

@@ -242,6 +242,30 @@ def test_a_time_since_the_fault_counts_only_later_evaluations():
                                                          "muvfa-random", since_fault=True))
 
 
+def test_the_window_rule_keeps_the_papers_time_constant_and_only_scaling_protocols_move_ids():
+    from curious_bench import tasks
+
+    paper = proto.get_protocol("paper")
+    n = len(tasks.task_config(tasks.fetch_id("4M4D")).modules)
+    assert proto.scaled_window(paper.train, n, 0.1) == 300  # the rule's reference
+    develop = proto.get_protocol("develop")
+    # develop v1: 32 000 episodes, 457 self-evaluations per module on 7 modules
+    assert proto.scaled_window(develop.train, 7, 0.1) == round(proto.PAPER_QUEUE_SHARE * 3200 / 7 / 2)
+    assert not develop.scale_window and develop.window(develop.tasks[0], "curious") is None
+    scaled = dataclasses.replace(develop, scale_window=True)
+    assert scaled.window(develop.tasks[0], "her-flat") is None  # it never self-evaluates
+    cells = {c.agent_name: c for c in scaled.cells(seeds=(0,))}
+    w = proto.scaled_window(develop.train, 7, 0.1)
+    assert cells["curious"].agent.selector.window == cells["muvfa-random"].agent.selector.window == w
+    plain = {c.agent_name: c for c in develop.cells(seeds=(0,))}
+    assert cells["her-flat"].agent == plain["her-flat"].agent
+    assert proto.trial_id(cells["curious"], 0) != proto.trial_id(plain["curious"], 0)
+    assert proto.trial_id(cells["her-flat"], 0) == proto.trial_id(plain["her-flat"], 0)
+    config = proto.resolved_config(cells["curious"])
+    assert proto.window_of(config, "curious") == w
+    assert proto.window_of(proto.resolved_config(plain["curious"]), "curious") is None
+
+
 # Golden ids: these literals must never change without a bump of proto.IDENTITY_VERSION, or
 # every results store would stop recognising its finished trials (and rerun them).
 GOLDEN_IDS = {("smoke", "PointPush-Standin-v1", "curious", 0): "a4db8e13cdcfd2f6",
