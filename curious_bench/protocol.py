@@ -87,6 +87,10 @@ BUDGETS: dict[str, TrainConfig] = {
     # measured once run: about 2.4 h per agent.
     "develop": TrainConfig(n_envs=16, n_epochs=40, cycles_per_epoch=50, n_updates=40,
                            batch_size=256, buffer_episodes=20_000, n_eval=60),
+    # The develop pilot v1: develop v1's epochs, 60 of them (2.4 M env steps per seed), to see
+    # whether CURIOUS moves its rollouts to Push once Reach's LP is gone (window scaled).
+    "develop-pilot": TrainConfig(n_envs=16, n_epochs=60, cycles_per_epoch=50, n_updates=40,
+                                 batch_size=256, buffer_episodes=20_000, n_eval=60),
     # learnability v1: one module alone at the original's learner budget (its 19 workers: 38
     # episodes and 40 updates at batch 4 864 per cycle, 50 cycles; 95 000 env steps and 9.7e6
     # sample-updates per epoch), every episode kept; a seed ends once it has held 0.9 for two
@@ -485,6 +489,16 @@ def _protocols() -> dict[str, Protocol]:
                                  primary=PrimaryMeasure(("reach",), 0.9, "curious",
                                                         DEFAULT_BASELINE, alpha=0.01,
                                                         since_fault=True)),
+        # Sizes develop v2 (notes/2026-12-22-develop-pilot.md): seeds never confirmatory, the
+        # LP window scaled to the budget, on the C backend. Exploratory: no primary measure.
+        "develop-pilot": Protocol("develop-pilot", 1, "sizing develop v2: develop's task and "
+                                  "learner on MuJoCo's C engine with the LP window scaled to "
+                                  "the budget; seeds 100-103, exploratory",
+                                  (tasks.fetch_id("R2P4D"),), ("curious", "muvfa-random"),
+                                  (100, 101, 102, 103), BUDGETS["develop-pilot"],
+                                  chunk_epochs=4, learner=agent_registry.SMALL_LEARNER.name,
+                                  seed_groups=((100, 101), (102, 103)), backend="c",
+                                  scale_window=True),
         # One module alone (learnability runs through the runner into a store): is
         # it learnable at this budget, and at what cost (`curious-bench learnability`)?
         "learnability": Protocol("learnability", 1, "one cube module alone at the original's "

@@ -30,6 +30,9 @@ def test_every_protocol_runs_every_user_agent(monkeypatch):
         if name.startswith("learnability"):  # one module alone: the learner, nothing to select
             assert p.agents == ("muvfa-random",)
             continue
+        if name == "develop-pilot":  # exploratory, on seeds never confirmatory
+            assert p.agents == ("curious", "muvfa-random") and min(p.seeds) >= 100
+            continue
         assert "test-late-agent" in p.agents
         users = {a for a in agents.list_agents() if a not in agents.SHIPPED}
         reference = {"quick": proto.QUICK_AGENTS, "allocation": proto.ALLOCATION_AGENTS,
