@@ -35,10 +35,13 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from curious_bench.core.errors import UserError
+
 from . import scene
 from .modules import CUBE, GRIP
 
 DEFAULT_GL = "egl"
+SYSTEM_PACKAGES = "libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri"  # tools/system-deps.sh's
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 320, 240
 # A fixed free camera in front of the table (at -x, looking along +x, a little from the side):
 # the gripper's workspace in the middle, the distractor lattice (x ~ 0.45..0.65) behind it.
@@ -135,8 +138,15 @@ class SceneRenderer:
         self._mocap = [int(self.model.body_mocapid[self.model.body(f"distractor{d}").id])
                        for d in range(config.n_distractors)]
         self._goal_rgba = np.array([self._module_rgba(m) for m in config.modules], np.float32)
-        self.gl_backend = use_headless_gl()
-        self.renderer = mujoco.Renderer(self.model, height, width)
+        try:
+            self.gl_backend = use_headless_gl()
+            self.renderer = mujoco.Renderer(self.model, height, width)
+        except Exception as e:  # PyOpenGL and mujoco raise several kinds when GL is missing
+            raise UserError(f"cannot open a headless GL context for rendering "
+                            f"(MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}): "
+                            f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}; "
+                            f"install EGL and Mesa (sh tools/system-deps.sh, or the Debian "
+                            f"packages {SYSTEM_PACKAGES})") from None
         # Free the GL context on garbage collection or at exit (not during interpreter teardown).
         self._finalizer = weakref.finalize(self, self.renderer.close)
 

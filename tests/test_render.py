@@ -112,3 +112,16 @@ def test_the_goal_marker_is_drawn_where_the_camera_projects_the_goal(paper_env, 
     assert 4 <= len(changed) < 0.05 * W * H  # a small disc, not the whole frame
     centre = changed.mean(0)[::-1]  # (column, row)
     assert np.abs(centre - expected).max() < 2.0, (centre, expected)
+
+
+def test_missing_gl_is_one_line_naming_the_fix(paper_env, monkeypatch):
+    from curious_bench.core.errors import UserError
+
+    def no_gl(*args, **kwargs):
+        raise RuntimeError("cannot initialize EGL\nsecond line")
+
+    monkeypatch.setattr(render.mujoco, "Renderer", no_gl)
+    with pytest.raises(UserError) as e:
+        render.SceneRenderer(paper_env, W, H)
+    assert "\n" not in str(e.value) and "cannot initialize EGL" in str(e.value)
+    assert "tools/system-deps.sh" in str(e.value)
