@@ -253,13 +253,14 @@ def test_the_window_rule_keeps_the_papers_time_constant_and_only_scaling_protoco
     assert proto.scaled_window(paper.train, n, 0.1) == 300  # the rule's reference
     develop = proto.get_protocol("develop")
     # develop v1: 32 000 episodes, 457 self-evaluations per module on 7 modules
-    assert proto.scaled_window(develop.train, 7, 0.1) == round(proto.PAPER_QUEUE_SHARE * 3200 / 7 / 2)
+    assert proto.scaled_window(develop.train, 7, 0.1) == 37  # 0.16 x 457 / 2
     assert not develop.scale_window and develop.window(develop.tasks[0], "curious") is None
     scaled = dataclasses.replace(develop, scale_window=True)
     assert scaled.window(develop.tasks[0], "her-flat") is None  # it never self-evaluates
     cells = {c.agent_name: c for c in scaled.cells(seeds=(0,))}
     w = proto.scaled_window(develop.train, 7, 0.1)
-    assert cells["curious"].agent.selector.window == cells["muvfa-random"].agent.selector.window == w
+    assert (cells["curious"].agent.selector.window == w
+            == cells["muvfa-random"].agent.selector.window)
     plain = {c.agent_name: c for c in develop.cells(seeds=(0,))}
     assert cells["her-flat"].agent == plain["her-flat"].agent
     assert proto.trial_id(cells["curious"], 0) != proto.trial_id(plain["curious"], 0)
