@@ -32,10 +32,11 @@ from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
     Progress,
+    ProgressColumn,
     TextColumn,
     TimeElapsedColumn,
-    TimeRemainingColumn,
 )
+from rich.text import Text
 
 from curious_bench import interrupts
 from curious_bench.baselines import train
@@ -244,12 +245,28 @@ def _progress(console: Console):
         return _LineProgress(console)
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("epochs  success {task.fields[success]}"), TimeElapsedColumn(),
-                    TextColumn("ETA"), TimeRemainingColumn(), console=console)
+                    TextColumn("ETA"), _PaceRemaining(), console=console)
 
 
 def _clock(seconds: float) -> str:
     minutes, s = divmod(int(round(seconds)), 60)
     return f"{minutes // 60}:{minutes % 60:02d}:{s:02d}"
+
+
+def pace_remaining(elapsed: float, done: int, total: int) -> float | None:
+    """Seconds left at this pace, `done` of `total` epochs run in `elapsed` seconds (compile
+    included); None before the first epoch."""
+    return None if done <= 0 else elapsed / done * max(total - done, 0)
+
+
+class _PaceRemaining(ProgressColumn):
+    """Time left from the epochs run so far: rich's own column averages the last 30 s only, so
+    with epochs of minutes it never has two samples and shows no estimate."""
+
+    def render(self, task) -> Text:
+        eta = pace_remaining(task.elapsed or 0.0, int(task.completed) - task.fields["first_epoch"],
+                             int(task.total or 0) - task.fields["first_epoch"])
+        return Text("-:--:--" if eta is None else _clock(eta), style="progress.remaining")
 
 
 class _LineProgress:
@@ -273,9 +290,10 @@ class _LineProgress:
     def update(self, task: int, *, completed: int, success: str = "-") -> None:
         t = self.tasks[task]
         elapsed = time.perf_counter() - t["start"]
-        eta = elapsed / max(completed - t["start_epoch"], 1) * (t["total"] - completed)
+        eta = pace_remaining(elapsed, completed - t["start_epoch"], t["total"] - t["start_epoch"])
         self.console.print(f"{t['description']}: epoch {completed}/{t['total']}  success "
-                           f"{success}  {_clock(elapsed)} elapsed, ETA {_clock(eta)}",
+                           f"{success}  {_clock(elapsed)} elapsed, ETA "
+                           f"{'-:--:--' if eta is None else _clock(eta)}",
                            highlight=False, markup=False, soft_wrap=True)
 
 
@@ -299,7 +317,7 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     total = cell.train.n_epochs
     with _progress(Console(stderr=True)) if show_progress else _NoProgress() as bar:
         task = bar.add_task(f"{cell.task_id} {cell.agent_name} x{len(cell.seeds)}", total=total,
-                            completed=done, success="-")
+                            completed=done, success="-", first_epoch=done)
         stop_at = cell.train.stop_at
         while done < total and not _all_ended(records, stop_at):
             n = min(chunk_epochs, total - done)
@@ -437,9 +455,23 @@ def run_cells(cells: Iterable[CellSpec], store: Store, work_dir: str | os.PathLi
     try:
         for result in arriving:
             results.append(_store_result(result, store, work_dir, console))
+            if len(results) < len(todo):
+                console.print(run_progress(results, todo))
     finally:  # on the way out too (an interrupt, an error): a Ray map cancels what still runs
         getattr(arriving, "close", lambda: None)()  # a generator has close(); any iterator will do
     return results
+
+
+def run_progress(finished: list[CellResult], todo: list[CellSpec]) -> str:
+    """'cells 2 of 6 done, about 1:20:00 left at the pace so far': the finished cells' seconds
+    per epoch (compile included) over the epochs the other cells have left (a resumed cell's
+    done epochs are not known here: counted as left, so the estimate errs long)."""
+    epochs = sum(r.cell.train.n_epochs for r in finished)
+    pace = sum(r.wall_time for r in finished) / max(epochs, 1)
+    ids = {r.cell_id for r in finished}
+    left = sum(c.train.n_epochs for c in todo if cell_id(c) not in ids)
+    return (f"cells {len(finished)} of {len(todo)} done, about {_clock(pace * left)} left at "
+            f"the pace so far")
 
 
 def _store_result(result: CellResult, store: Store, work_dir: str,
