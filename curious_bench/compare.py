@@ -12,8 +12,10 @@ Per cell, the two stores' seeds are then compared on final success and AUC (the 
 measures) by an equivalence test: the paired mean difference B - A (seed s in A against seed
 s in B) has a 90 % Student-t CI inside (-margin, +margin), which is the two one-sided t-tests
 (TOST) at alpha 0.05. The default margin, 0.1, is the SPEC's half-width of one evaluation's own
-95 % CI at 95 rollouts. A cell whose CI leaves that band is reported as not shown consistent,
-which with few seeds can also mean too few seeds to tell. Read-only: neither store is changed.
+95 % CI at 95 rollouts. Each cell is one of four verdicts: bitwise; consistent (every CI inside
+the band); different (a CI wholly outside it); or undecided (a CI across its edge: too few seeds
+to tell), with the smallest margin its seeds show and how many seeds, at the spread seen, would
+show the stated one. Only "different" exits 1. Read-only: neither store is changed.
 """
 
 from __future__ import annotations
@@ -101,9 +103,29 @@ class Measure:
     mean: float
     low: float
     high: float
+    sd: float = np.nan  # of the paired differences
+    n: int = 0  # seeds
 
     def within(self, margin: float) -> bool:
         return -margin < self.low and self.high < margin
+
+    def outside(self, margin: float) -> bool:
+        return self.low >= margin or self.high <= -margin
+
+    def shown_margin(self) -> float:
+        """The smallest margin this CI lies inside."""
+        return max(abs(self.low), abs(self.high))
+
+    def seeds_for(self, margin: float, most: int = 10_000) -> int | None:
+        """Seeds that would put the CI inside +-`margin` if the mean and spread stayed as
+        seen (None: not with any number, the mean itself being at least the margin)."""
+        if abs(self.mean) >= margin or not np.isfinite(self.sd):
+            return None
+        for n in range(max(self.n, 2), most + 1):
+            half = sps.t.ppf((1 + CONFIDENCE) / 2, n - 1) * self.sd / np.sqrt(n)
+            if abs(self.mean) + half < margin:
+                return n
+        return None
 
     def __str__(self) -> str:
         return f"{self.name} {self.mean:+.3f} [{self.low:+.3f}, {self.high:+.3f}]"
@@ -114,11 +136,14 @@ def paired_difference(name: str, a: list[float], b: list[float]) -> Measure:
     difference is the same, NaN where fewer than 2 seeds)."""
     d = np.asarray(b, float) - np.asarray(a, float)
     if d.size < 2:
-        return Measure(name, float(d.mean()) if d.size else np.nan, np.nan, np.nan)
+        return Measure(name, float(d.mean()) if d.size else np.nan, np.nan, np.nan, n=d.size)
     if np.all(d == d[0]):
-        return Measure(name, float(d[0]), float(d[0]), float(d[0]))
+        return Measure(name, float(d[0]), float(d[0]), float(d[0]), 0.0, d.size)
     low, high = sps.ttest_1samp(d, 0.0).confidence_interval(CONFIDENCE)
-    return Measure(name, float(d.mean()), float(low), float(high))
+    return Measure(name, float(d.mean()), float(low), float(high), float(d.std(ddof=1)), d.size)
+
+
+BITWISE, CONSISTENT, DIFFERENT, UNDECIDED = "bitwise", "consistent", "different", "undecided"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,17 +165,35 @@ class CellComparison:
     def consistent(self, margin: float) -> bool:
         return self.bitwise or all(m.within(margin) for m in self.measures)
 
+    def verdict(self, margin: float) -> str:
+        if self.bitwise:
+            return BITWISE
+        if self.consistent(margin):
+            return CONSISTENT
+        if any(m.outside(margin) for m in self.measures):
+            return DIFFERENT
+        return UNDECIDED
+
     def line(self, margin: float) -> str:
         head = (f"{self.protocol} v{self.version} {self.task} {self.agent}: {self.seeds} seeds, "
                 f"{self.epochs} epochs: ")
-        if self.bitwise:
-            return head + "bitwise"
+        verdict = self.verdict(margin)
+        if verdict == BITWISE:
+            return head + BITWISE
         size, seed, epoch = self.largest
-        verdict = ("consistent" if self.consistent(margin) else "not shown consistent")
+        text = {CONSISTENT: f"consistent within +-{margin:g}",
+                DIFFERENT: f"different: outside +-{margin:g}"}.get(verdict)
+        if verdict == UNDECIDED:
+            shown = max(m.shown_margin() for m in self.measures)
+            need = [m.seeds_for(margin) for m in self.measures if not m.within(margin)]
+            text = (f"undecided at +-{margin:g}: these seeds show +-{shown:.3f}; "
+                    + (f"about {max(need)} seeds would show +-{margin:g} at this spread"
+                       if all(n is not None for n in need) else
+                       f"no number of seeds would show +-{margin:g} (a mean difference is that "
+                       "large)"))
         return (head + f"{self.differing_epochs} epochs differ; largest difference in mean eval "
                 f"success {size:.3f} (seed {seed}, epoch {epoch}); B - A, "
-                f"{CONFIDENCE:.0%} CI: {', '.join(map(str, self.measures))}: {verdict} "
-                f"within +-{margin:g}")
+                f"{CONFIDENCE:.0%} CI: {', '.join(map(str, self.measures))}: {text}")
 
 
 def compare_cell(pairs: list[tuple[Trial, Trial]]) -> CellComparison:
@@ -185,8 +228,9 @@ def compare(path_a: str, path_b: str, protocol: str | None = None,
 def report(path_a: str, path_b: str, protocol: str | None = None, margin: float = MARGIN,
            bitwise: bool = False,
            backends: tuple[str, str] | None = None) -> tuple[list[str], int]:
-    """(lines to print, exit status): 0 when every shared cell is bitwise (with `bitwise`) or
-    bitwise or consistent (without), 1 otherwise; a store pair with nothing shared is an error."""
+    """(lines to print, exit status): with `bitwise`, 0 when every shared cell is bitwise;
+    without, 1 when any cell is different, 0 otherwise (undecided cells lack seeds, not
+    agreement); a store pair with nothing shared is an error."""
     if not 0 < margin < 1:
         raise UserError(f"--margin must be in (0, 1), got {margin:g}")
     cells = compare(path_a, path_b, protocol, backends)
@@ -194,11 +238,11 @@ def report(path_a: str, path_b: str, protocol: str | None = None, margin: float 
         raise UserError(f"{path_a} and {path_b} share no finished trial"
                         + (f" of protocol {protocol!r}" if protocol else ""))
     lines = [c.line(margin) for c in cells]
-    n_bitwise = sum(c.bitwise for c in cells)
-    n_consistent = sum(c.consistent(margin) and not c.bitwise for c in cells)
+    verdicts = [c.verdict(margin) for c in cells]
+    count = {v: verdicts.count(v) for v in (BITWISE, CONSISTENT, DIFFERENT, UNDECIDED)}
     trials = sum(c.seeds for c in cells)
-    lines.append(f"{len(cells)} shared cells, {trials} trials: {n_bitwise} bitwise, "
-                 f"{n_consistent} consistent within +-{margin:g}, "
-                 f"{len(cells) - n_bitwise - n_consistent} not shown consistent")
-    ok = n_bitwise == len(cells) if bitwise else n_bitwise + n_consistent == len(cells)
+    lines.append(f"{len(cells)} shared cells, {trials} trials: {count[BITWISE]} bitwise, "
+                 f"{count[CONSISTENT]} consistent within +-{margin:g}, {count[DIFFERENT]} "
+                 f"different, {count[UNDECIDED]} undecided")
+    ok = count[BITWISE] == len(cells) if bitwise else count[DIFFERENT] == 0
     return lines, 0 if ok else 1

@@ -43,7 +43,7 @@ def test_a_store_against_itself_is_bitwise_everywhere(capsys):
     assert cli.main(["compare", str(QUICK), str(QUICK), "--protocol", "quick",
                      "--bitwise"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[-1].endswith("0 consistent within +-0.1, 0 not shown consistent")
+    assert out[-1].endswith("0 consistent within +-0.1, 0 different, 0 undecided")
     assert all(line.endswith(": bitwise") for line in out[:-1])
 
 
@@ -64,9 +64,29 @@ def test_a_small_difference_is_consistent_and_a_large_one_is_not(tmp_path, capsy
     assert final.low > 0.25 and auc.low > 0.25 and not cell.consistent(0.1)
     assert cli.main(["compare", str(QUICK), large, "--protocol", "quick"]) == 1
     line = [ln for ln in capsys.readouterr().out.splitlines() if "1A15D-v2 curious:" in ln][0]
-    assert "50 epochs differ" in line and line.endswith("not shown consistent within +-0.1")
+    assert "50 epochs differ" in line and line.endswith("different: outside +-0.1")
+    assert cell.verdict(0.1) == cmp.DIFFERENT
     # A wide margin the user chose is taken as given.
     assert cell.consistent(0.5)
+
+
+def test_too_few_seeds_is_undecided_with_the_seeds_that_would_decide(tmp_path, capsys):
+    # Seeds spread +-0.1 about no difference: the CIs cross the band's edge; exit 0.
+    spread = _copy_shifting(tmp_path, lambda s: (-1) ** s * 0.12, "1=1")
+    cell = _cell(cmp.compare(str(QUICK), spread, "quick"))
+    assert cell.verdict(0.1) == cmp.UNDECIDED
+    final = cell.measures[0]
+    need = final.seeds_for(0.1)
+    assert need is not None and need > cell.seeds
+    def half(n):
+        return cmp.sps.t.ppf(0.95, n - 1) * final.sd / n ** 0.5
+
+    assert abs(final.mean) + half(need) < 0.1 <= abs(final.mean) + half(need - 1)  # the fewest
+    assert cli.main(["compare", str(QUICK), spread, "--protocol", "quick"]) == 0
+    line = [ln for ln in capsys.readouterr().out.splitlines() if "1A15D-v2 curious:" in ln][0]
+    assert "undecided at +-0.1" in line and f"about {need} seeds" in line
+    # a mean difference at least the margin: no number of seeds would show it
+    assert cmp.Measure("x", 0.15, 0.0, 0.3, 0.1, 5).seeds_for(0.1) is None
 
 
 def test_bad_inputs_are_one_line(tmp_path, capsys):
