@@ -35,6 +35,12 @@ class CliError(UserError):
     """A bad input: reported as one line, exit status 2."""
 
 
+def option(metavar: str, default: str):
+    """An option whose None default stands for `default`: one default in --help, and a
+    metavar that reads as what to type."""
+    return tyro.conf.arg(metavar=metavar, help_behavior_hint=f"(default: {default})")
+
+
 def _budget_overrides() -> type:
     """The `--n-envs`, `--n-epochs`, ... flags: one optional field per field of `TrainConfig`,
     built from TrainConfig itself (its help texts included), so the flags cannot drift from
@@ -44,9 +50,15 @@ def _budget_overrides() -> type:
     hints = typing.get_type_hints(TrainConfig)
     return dataclasses.make_dataclass("BudgetOverrides", [
         (f.name, Annotated[hints[f.name] | None,
-                           tyro.conf.arg(help=f"override: {f.metadata['help']}")],
+                           tyro.conf.arg(help=f"override: {f.metadata['help']}",
+                                         metavar=_metavar(hints[f.name]),
+                                         help_behavior_hint="(default: the protocol's)")],
          dataclasses.field(default=None)) for f in dataclasses.fields(TrainConfig)],
         frozen=True)
+
+
+def _metavar(hint) -> str:
+    return {int: "INT", float: "FLOAT", str: "STR"}.get(hint, "VALUE")
 
 
 BudgetOverrides = _budget_overrides()
@@ -63,7 +75,7 @@ class ExecutorOptions:
 
     executor: Literal["local", "ray"] = "local"
     """local (in this process) or ray (a Ray cluster; pip install 'curious-bench[ray]')."""
-    address: str | None = None
+    address: Annotated[str | None, option("ADDRESS", "auto")] = None
     """the Ray cluster: auto (this machine joined it; the default), HOST:PORT, or local."""
     max_retries: int = 2
     """with ray: retries of a cell whose task raised or whose worker died."""
@@ -123,10 +135,17 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
     return base.cells(tasks, agents, seeds, backend, **budget)  # TrainConfig checks the budget
 
 
-def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
-        agent: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None,
-        n_seeds: int | None = None, store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
-        chunk_epochs: int | None = None, host_devices: int = 1, backend: str | None = None,
+def run(protocol: str = "allocation",
+        task: Annotated[tuple[str, ...] | None, option("TASK [TASK ...]", "the protocol's")] = None,
+        agent: Annotated[tuple[str, ...] | None,
+                         option("AGENT [AGENT ...]", "the protocol's")] = None,
+        seeds: Annotated[tuple[int, ...] | None,
+                         option("SEED [SEED ...]", "the protocol's")] = None,
+        n_seeds: Annotated[int | None, option("N", "the protocol's")] = None,
+        store: str = DEFAULT_STORE, work_dir: str = DEFAULT_WORK_DIR,
+        chunk_epochs: Annotated[int | None, option("N", "the protocol's")] = None,
+        host_devices: int = 1,
+        backend: Annotated[str | None, option("{mjx,c}", "the protocol's")] = None,
         budget: Budget = BudgetOverrides(), pool: Executor = ExecutorOptions()) -> None:
     """Run a protocol (every task x agent x seed), or a part of it, into the results store.
 
@@ -134,32 +153,26 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
     checkpoint under WORK_DIR/checkpoints/.
 
     Args:
-        protocol: allocation (the default benchmark: module selection on Reach among 15
-            distractors, 10 seeds, on MuJoCo's C engine), quick (every reference agent on
-            two tasks, 5 seeds), develop (Reach, Push of 2 cubes and 4 distractors, 10 seeds),
-            smoke (CI), paper (SPEC budget) or a scaling-* study; `curious-bench list` gives
-            each one's budget, and docs/running.md its measured cost.
-        task: only these task ids (default: the protocol's).
-        agent: only these agents, registered ones of any kind (default: the protocol's: every
-            registered agent, or the reference agents and plug-ins for quick (four), allocation
-            (the three that select modules) and develop (curious, muvfa-random, her-flat),
-            muvfa-random for the learnability protocols, curious and muvfa-random for a
-            scaling-* study).
-        seeds: explicit seeds (default: the protocol's).
+        protocol: one of PROTOCOLS; allocation is the default benchmark (module selection on
+            Reach among 15 distractors, 10 seeds, on MuJoCo's C engine). `curious-bench list`
+            gives each one's tasks, agents, seeds and budget.
+        task: only these task ids.
+        agent: only these agents, registered ones of any kind (`curious-bench list` names
+            each protocol's).
+        seeds: explicit seeds.
         n_seeds: seeds 0..n-1 instead of the protocol's.
         store: the SQLite results store (created if missing; a foreign file is refused).
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/.
-        chunk_epochs: epochs per jitted call (checkpoints and progress between chunks; default:
-            the protocol's: 10 for the paper-budget protocols, 2 for develop, 1 otherwise).
+        chunk_epochs: epochs per jitted call (checkpoints and progress between chunks).
         budget: fields of the protocol's budget to override (a run with any is then
             "<protocol>-custom-<hash>").
-        backend: the physics backend of the Fetch tasks, mjx or c (MuJoCo's C engine through
-            mujoco.batch; default: the protocol's, see `curious-bench list`). Other trials than
-            the protocol's own backend, in rows of their own.
+        backend: the physics backend of the Fetch tasks: mjx, or c (MuJoCo's C engine through
+            mujoco.batch). Another backend than the protocol's gives other trials, in rows of
+            their own.
         pool: where the cells run.
         host_devices: with local: CPU devices XLA splits a cell's seeds over (1: one device, as
-            every committed result; 2 on 2 cores trains 5 seeds about 1.4x faster, with other
-            float rounding: the same trials, not the same bits, see docs/performance.md).
+            every committed result; more: the same trials with other float rounding, not the
+            same bits; docs/performance.md measures what it gains).
     """
     from curious_bench import protocol as proto
     from curious_bench import runner, seed_sharding
@@ -191,17 +204,19 @@ def run(protocol: str = "allocation", task: tuple[str, ...] | None = None,
 
 
 def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "results/leaderboard",
-                protocol: str | None = None, baseline: str = "muvfa-random",
-                figures: bool = True, seeds: tuple[int, ...] | None = None) -> None:
+                protocol: Annotated[str | None, option("PROTOCOL", "all")] = None,
+                baseline: str = "muvfa-random", figures: bool = True,
+                seeds: Annotated[tuple[int, ...] | None, option("SEED [SEED ...]", "all")] = None
+                ) -> None:
     """Write leaderboard.md/.csv/.html, records.csv and figures/ from the results store.
 
     Args:
         store: the SQLite results store written by `run`.
         out_dir: the output directory (created if missing).
-        protocol: only this protocol's trials (default: all).
+        protocol: only this protocol's trials.
         baseline: the agent that significance marks compare against.
         figures: draw learning curves and per-module curves (embedded in the HTML).
-        seeds: only these seeds' trials (default: all), e.g. to test a replication apart.
+        seeds: only these seeds' trials, e.g. to test a replication apart.
     """
     from curious_bench import leaderboard as lb
 
@@ -212,8 +227,11 @@ def leaderboard(store: str = DEFAULT_STORE, out_dir: str = "results/leaderboard"
         print(path)
 
 
-def learnability(store: tuple[str, ...], out: str | None = None, protocol_prefix: str = "",
-                 at_epoch: int | None = None) -> None:
+def learnability(store: Annotated[tuple[str, ...], tyro.conf.arg(metavar="STORE [STORE ...]")],
+                 out: Annotated[str | None, option("FILE", "print it only")] = None,
+                 protocol_prefix: str = "",
+                 at_epoch: Annotated[int | None, option("EPOCH", "the times table")] = None
+                 ) -> None:
     """The learnability table, one module alone per learner: the sample-updates, env steps and
     wall time until eval success first reached 0.5 and 0.9, per group and seed, with the FLOPs
     of one sample-update; from any results stores (the learnability protocols', the legacy
@@ -221,7 +239,7 @@ def learnability(store: tuple[str, ...], out: str | None = None, protocol_prefix
 
     Args:
         store: the results stores to read.
-        out: the Markdown file to write (default: print it only).
+        out: the Markdown file to write.
         protocol_prefix: only the protocols whose name starts with this.
         at_epoch: instead, each group's eval success per seed at this epoch (the fidelity
             ablation's table).
@@ -250,8 +268,11 @@ def learnability(store: tuple[str, ...], out: str | None = None, protocol_prefix
     print(text)
 
 
-def scaling(study: str = "reduced", agent: tuple[str, ...] = (), store: str | None = None,
-            out: str | None = None, work_dir: str = DEFAULT_WORK_DIR,
+def scaling(study: str = "reduced",
+            agent: Annotated[tuple[str, ...], tyro.conf.arg(metavar="AGENT [AGENT ...]")] = (),
+            store: Annotated[str | None, option("FILE", "OUT/records.sqlite")] = None,
+            out: Annotated[str | None, option("DIR", "leaderboard/scaling/<study>/")] = None,
+            work_dir: str = DEFAULT_WORK_DIR,
             pool: Executor = ExecutorOptions()) -> None:
     """The scaling study: results and cost against the number of modules, in two series
     (Reach, or 4M's four modules for `full`, plus distractors; achievable modules from more
@@ -259,14 +280,14 @@ def scaling(study: str = "reduced", agent: tuple[str, ...] = (), store: str | No
     in the store are skipped; then the tables and figures are (re)written.
 
     Args:
-        study: smoke (stand-in task, tests/CI only), reduced (this CPU), allocation (time to
-            0.9 against 1-16 modules at allocation's budget, 10 seeds, 4-8 hours on 2 cores) or
-            full (paper budget).
+        study: smoke (stand-in task, tests/CI only), reduced (a CPU's), allocation (time to
+            0.9 against 1-16 modules at allocation's budget, 10 seeds) or full (paper budget);
+            `curious-bench list` gives each one's budget (the scaling-* protocols).
         agent: more agents beside the study's curious and muvfa-random (a plug-in of yours,
             inverse-competence, ...): their cells run and their rows join the tables, marked
             against muvfa-random; the study's own trials and pre-registered test are unchanged.
-        store: the SQLite results store (default: OUT/records.sqlite).
-        out: the output directory (default: leaderboard/scaling/<study>/).
+        store: the SQLite results store.
+        out: the output directory.
         work_dir: checkpoints go under WORK_DIR/checkpoints/<cell id>/ (on a cluster: a path
             every node can reach, so a retried cell resumes).
         pool: where the cells run.
@@ -290,18 +311,21 @@ def scaling(study: str = "reduced", agent: tuple[str, ...] = (), store: str | No
 
 
 def compare(store_a: tyro.conf.Positional[str], store_b: tyro.conf.Positional[str],
-            protocol: str | None = None, margin: float = 0.1, bitwise: bool = False,
-            backends: tuple[str, str] | None = None) -> int:
+            protocol: Annotated[str | None, option("PROTOCOL", "all")] = None,
+            margin: float = 0.1, bitwise: bool = False,
+            backends: Annotated[tuple[str, str] | None, option("A_BACKEND B_BACKEND",
+                                                                "each store's own")] = None
+            ) -> int:
     """Compare the trials two results stores share, cell by cell: bitwise, or else whether the
     two sets of seeds agree on final success and AUC (see docs, Reproducibility).
 
-    Exits 1 when a cell is neither bitwise nor consistent (with --bitwise: when a cell is not
-    bitwise).
+    Each cell is bitwise, consistent, different or undecided (too few seeds to tell); exits 1
+    when a cell is different (with --bitwise: when a cell is not bitwise).
 
     Args:
         store_a: the first results store (e.g. the committed one).
         store_b: the second results store (e.g. your rerun).
-        protocol: only this protocol's trials (default: all).
+        protocol: only this protocol's trials.
         margin: the equivalence band of the statistical check: the 90 % CI of the mean paired
             difference B - A of final success and of AUC must lie inside (-margin, +margin).
         bitwise: require every shared cell to be bitwise (the check for a refactor, on the
@@ -335,7 +359,8 @@ def list_() -> None:
         print(f"  {name} (v{p.version}): {p.description}; tasks {', '.join(p.tasks)}; "
               f"{len(p.seeds)} seeds; {b.n_epochs} epochs x {b.cycles_per_epoch} cycles x "
               f"({b.n_envs} episodes, {b.n_updates} updates), batch {b.batch_size}, "
-              f"{b.n_eval} eval rollouts"
+              f"{b.n_eval} eval rollouts; "
+              + _per_seed(p)
               + f"; physics {', '.join(p.backends)}"
               + (f"; learner preset {p.learner}" if p.learner != "original" else "")
               + ("; curious's LP window " + ", ".join(sorted({
@@ -347,6 +372,16 @@ def list_() -> None:
                  f"offset {p.perturbation.offset} m" if p.perturbation else "")
               + (f"; primary measure {p.primary.name}, {p.primary.agent} vs "
                  f"{p.primary.baseline}" if p.primary else ""))
+
+
+def _per_seed(p) -> str:
+    """'1.6 M env steps and 20.5 M sample-updates per seed' (`tier_summary`), from the budget:
+    what a run costs, in the units that stay true on any machine."""
+    from curious_bench import protocol as proto
+
+    t = proto.tier_summary(p.train, 1)
+    return (f"{t['env_steps'] / 1e6:.3g} M env steps and {t['sample_updates'] / 1e6:.3g} M "
+            "sample-updates per seed")
 
 
 def render(trial_id: str, out: str = "episode.gif", module: int = 0, store: str = DEFAULT_STORE,
@@ -405,8 +440,11 @@ def unwrap_args(doc: str) -> str:
 
 
 def _commands() -> dict:
+    from curious_bench import protocol as proto
+
+    names = ", ".join(proto.list_protocols())
     for fn in COMMANDS.values():
-        fn.__doc__ = unwrap_args(fn.__doc__ or "")
+        fn.__doc__ = unwrap_args(fn.__doc__ or "").replace("PROTOCOLS", names)
     return COMMANDS
 
 
@@ -415,7 +453,10 @@ def main(argv: list[str] | None = None) -> int:
         with interrupts.raising():
             status = tyro.extras.subcommand_cli_from_dict(
                 _commands(), prog="curious-bench", args=argv,
-                description="curious_bench: every agent on every task under one protocol.")
+                description="curious_bench: every agent on every task under one protocol. "
+                "`curious-bench run` alone runs the default benchmark, the allocation "
+                "protocol, into results/results.sqlite; `curious-bench list` names every "
+                "task, agent and protocol.")
     except UserError as e:  # bad input only: a bug (any other exception) shows its traceback
         reason = (str(e).splitlines() or [type(e).__name__])[0]
         print(f"curious-bench: error: {reason}", file=sys.stderr)

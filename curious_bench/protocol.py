@@ -5,8 +5,8 @@ budget (a `baselines.train.TrainConfig`: episodes and updates per epoch, epochs,
 rollouts, batch and buffer sizes). Change what a protocol means and you bump its `version`, so
 old store rows are never mistaken for new ones: a trial's id hashes the fully resolved config.
 
-    smoke  CI, about a minute: the pure-JAX stand-in task, tiny budget
-    quick  a CPU user's hour: the 4-module task, and Reach among 15 distractors; 5 seeds
+    smoke  CI: the pure-JAX stand-in task, tiny budget
+    quick  a CPU user's first run: the 4-module task, and Reach among 15 distractors; 5 seeds
     allocation  Reach among 15 distractors with 8 self-evaluations per module and epoch: does
            selection put the updates where the learnable module is (finding 2); 10 seeds
     develop  cube modules on a CPU: Reach, Push of 2 cubes and 4 distractors, small learner
@@ -393,7 +393,7 @@ def _studies() -> list[Protocol]:
         scaling_study("smoke", 1, "stand-in, 1-3 modules, smoke budget (tests/CI only)",
                       SMOKE_POINTS, COMPARED, (0, 1), BUDGETS["smoke"]),
         scaling_study("reduced", 3, "Reach + 0/7/15 distractors (1-16 modules) and 1/4/10 "
-                      "achievable modules, 5 seeds, about 80 minutes of a 2-core CPU",
+                      "achievable modules, 5 seeds, quick's budget",
                       tuple(distractor_point(d, "1A") for d in (0, 7, 15))
                       + tuple(achievable_point(n) for n in (1, 4, 10)),
                       COMPARED, tuple(range(5)), BUDGETS["scaling-reduced"]),
@@ -405,9 +405,7 @@ def _studies() -> list[Protocol]:
         # 10 cells have finished. Secondary: each agent's growth exponent of the median time
         # in N with a bootstrap CI, the ratio of medians, final success and AUC.
         scaling_study("allocation", 1, "Reach + 0/1/3/7/15 distractors (1-16 modules) at "
-                      "allocation's budget in 40 short epochs, 10 seeds: time to 0.9 against N, "
-                      "7.8 hours measured on 2-core AMD EPYCs (sized at 4-4.5 hours on a "
-                      "faster Xeon)",
+                      "allocation's budget in 40 short epochs, 10 seeds: time to 0.9 against N",
                       tuple(distractor_point(d, "1A") for d in (0, 1, 3, 7, 15)),
                       COMPARED, tuple(range(10)), BUDGETS["scaling-allocation"],
                       primary=PrimaryMeasure(("reach",), 0.9, "curious", DEFAULT_BASELINE)),
@@ -425,11 +423,11 @@ def _protocols() -> dict[str, Protocol]:
     quick_agents = QUICK_AGENTS + users
     allocation_agents = ALLOCATION_AGENTS + users
     return {
-        "smoke": Protocol("smoke", 1, "CI, about a minute: stand-in task, every agent, tiny budget",
+        "smoke": Protocol("smoke", 1, "CI: stand-in task, every agent, tiny budget",
                           (STANDIN_TASK,), every_agent, (0, 1), BUDGETS["smoke"]),
         # The four reference agents and every user agent (plug-ins), so that the tier keeps its
         # measured 50 minutes; other shipped agents (curious-td3) join with `--agent NAME`.
-        "quick": Protocol("quick", 3, "a CPU user's hour: the 4-module task, and Reach among "
+        "quick": Protocol("quick", 3, "a CPU user's first run: the 4-module task, and Reach among "
                           "15 distractors (16 modules), 5 seeds",
                           (tasks.fetch_id("1A15D"), tasks.fetch_id("4M")), quick_agents,
                           tuple(range(5)), BUDGETS["quick"]),
@@ -461,8 +459,7 @@ def _protocols() -> dict[str, Protocol]:
         # alpha 0.01; one look, once all 10 seeds of both agents have finished. Seeds vmapped
         # 4, 4 and 2, as its records were made (each cell fits a working session).
         "develop": Protocol("develop", 1, "cube modules on a CPU: Reach, Push of 2 cubes and 4 "
-                            "distractors with the small learner, 10 seeds, about 2.4 hours of "
-                            "a 2-core CPU per agent",
+                            "distractors with the small learner, 10 seeds",
                             (tasks.fetch_id("R2P4D"),), DEVELOP_AGENTS + users,
                             tuple(range(10)), BUDGETS["develop"], chunk_epochs=2,
                             learner=agent_registry.SMALL_LEARNER.name,
@@ -503,13 +500,12 @@ def _protocols() -> dict[str, Protocol]:
         # it learnable at this budget, and at what cost (`curious-bench learnability`)?
         "learnability": Protocol("learnability", 1, "one cube module alone at the original's "
                                  "learner budget (batch 4 864): Push, and Pick&Place with half "
-                                 "its goals on the table; 2 seeds, hours of a 2-core CPU each",
+                                 "its goals on the table; 2 seeds",
                                  (tasks.fetch_id("Push0"), tasks.fetch_id("PickPlace0T50")),
                                  ("muvfa-random",), (0, 1), BUDGETS["learnability"]),
         "learnability-small": Protocol("learnability-small", 1, "Push alone with the small "
-                                       "learner preset, 3 seeds, about 20 minutes of a 2-core "
-                                       "CPU", (tasks.fetch_id("Push0"),), ("muvfa-random",),
-                                       (0, 1, 2), BUDGETS["learnability-small"],
+                                       "learner preset, 3 seeds", (tasks.fetch_id("Push0"),),
+                                       ("muvfa-random",), (0, 1, 2), BUDGETS["learnability-small"],
                                        learner=agent_registry.SMALL_LEARNER.name),
         "paper": Protocol("paper", 3, "SPEC §3: 10 seeds at the original budget (GPU/cluster)",
                           (tasks.fetch_id("4M"), tasks.fetch_id("4M4D")), every_agent,

@@ -123,6 +123,27 @@ def test_help_shows_each_option_as_prose(capsys, monkeypatch):
             assert "\n" not in param.description and text in out, (name, param.arg_name)
 
 
+def test_help_gives_one_default_per_option_readable_metavars_every_protocol_and_no_times(
+        capsys, monkeypatch):
+    import re
+
+    monkeypatch.setenv("COLUMNS", "1000")
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    assert "`curious-bench run` alone runs the default benchmark" in capsys.readouterr().out
+    for name in cli.COMMANDS:
+        with pytest.raises(SystemExit):
+            cli.main([name, "--help"])
+        out = capsys.readouterr().out
+        assert "{None}" not in out and "[STR [STR" not in out, name
+        for line in out.splitlines():  # one option per line at this width
+            assert line.count("(default:") <= 1, (name, line)
+        assert not re.search(r"\b(minutes?|hours?)\b|\d(\.\d+)?x faster", out), name
+        if name == "run":
+            for protocol in proto.list_protocols():
+                assert re.search(rf"\b{re.escape(protocol)}\b", out), protocol
+
+
 def test_smoke_end_to_end_leaderboard(smoke_run):
     out = smoke_run["root"] / "board"
     assert cli.main(["leaderboard", "--store", str(smoke_run["store"]), "--out-dir",
