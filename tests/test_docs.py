@@ -1,0 +1,45 @@
+"""The docs site renders as written: built strictly, no markdown list that became a paragraph."""
+
+import html
+import pathlib
+import re
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+# A list marker at a line start inside a paragraph, or the run-on forms of one.
+LIST_IN_PARAGRAPH = re.compile(r"(^|\n)\s*([-*+]|\d+\.) |: - | - \*\*")
+
+
+def paragraphs_with_list_markers(page: str) -> list[str]:
+    """The text of each <p> of an HTML page that holds a markdown list marker."""
+    out = []
+    for body in re.findall(r"<p>(.*?)</p>", page, re.S):
+        text = html.unescape(re.sub(r"<[^>]+>", "", body))
+        if LIST_IN_PARAGRAPH.search(text):
+            out.append(" ".join(text.split())[:160])
+    return out
+
+
+def test_the_check_finds_a_list_without_its_blank_line():
+    import markdown
+
+    broken = markdown.markdown("What the data say:\n- **one**\n- two")
+    fixed = markdown.markdown("What the data say:\n\n- **one**\n- two")
+    assert paragraphs_with_list_markers(broken) and not paragraphs_with_list_markers(fixed)
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    from mkdocs.commands.build import build
+    from mkdocs.config import load_config
+
+    out = tmp_path_factory.mktemp("site")
+    build(load_config(str(ROOT / "mkdocs.yml"), site_dir=str(out), strict=True))
+    return out
+
+
+def test_no_page_of_the_site_holds_a_list_that_rendered_as_a_paragraph(site):
+    bad = {str(p.relative_to(site)): found for p in sorted(site.rglob("*.html"))
+           if (found := paragraphs_with_list_markers(p.read_text()))}
+    assert not bad, bad
