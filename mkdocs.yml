@@ -30,7 +30,7 @@ nav:
   - Reproducibility: reproducibility.md
   - API reference: api.md
 hooks:
-  - docs/hooks.py
+  - tools/docs_hooks.py
 extra_css:
   - stylesheets/extra.css
 validation:

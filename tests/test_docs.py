@@ -43,3 +43,9 @@ def test_no_page_of_the_site_holds_a_list_that_rendered_as_a_paragraph(site):
     bad = {str(p.relative_to(site)): found for p in sorted(site.rglob("*.html"))
            if (found := paragraphs_with_list_markers(p.read_text()))}
     assert not bad, bad
+
+
+def test_the_site_publishes_the_tables_csvs_and_no_build_code(site):
+    assert not list(site.rglob("*.py"))
+    for path in ROOT.glob("leaderboard/*/leaderboard.csv"):
+        assert (site / path.relative_to(ROOT)).is_file(), path

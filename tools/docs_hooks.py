@@ -10,10 +10,13 @@ import pathlib
 
 from mkdocs.structure.files import File
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[1]  # the repository (this file is in tools/)
 GENERATED = ("leaderboard/*/leaderboard.md", "leaderboard/scaling/*/*.md",
              "leaderboard/*/figures/*.png", "leaderboard/scaling/*/*.png",
-             "leaderboard/legacy/*/leaderboard.md", "leaderboard/learnability/README.md")
+             "leaderboard/legacy/*/leaderboard.md", "leaderboard/learnability/README.md",
+             # the tables' numbers, p-values included, where the pages cite them
+             "leaderboard/*/leaderboard.csv", "leaderboard/*/records.csv",
+             "leaderboard/scaling/*/*.csv")
 
 
 def on_files(files, config):
