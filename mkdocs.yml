@@ -47,6 +47,9 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
+  - pymdownx.snippets:  # generated tables embedded in hand-written pages (the home page)
+      base_path: ["."]
+      check_paths: true
 plugins:
   - search
   - mkdocstrings:

@@ -476,7 +476,7 @@ def to_markdown(rows: list[Row], baseline: str,
     the developmental orders and module selection (`orders`, from `order_markdown` and
     `selection_markdown`), how to read them, every row,
     then the figures (`images`: (caption, path relative to the page))."""
-    lines = ["# curious_bench leaderboard", "",
+    lines = [f"# {page_title(rows)}", "",
              f"One table per protocol version, its agents side by side; "
              f"[{READING.lower()}](#{_anchor(READING)}) is below them, every row after that.",
              ""] + primary_markdown(rows)
@@ -491,6 +491,26 @@ def to_markdown(rows: list[Row], baseline: str,
         for caption, path in images:
             lines += [f"![{caption}]({path})", "", caption, ""]
     return "\n".join(lines).rstrip() + "\n"
+
+
+def page_title(rows: list[Row]) -> str:
+    """'allocation v2 leaderboard' for one protocol version's rows, else the generic title."""
+    versions = sorted({(r.protocol, r.version) for r in rows})
+    if len(versions) == 1:
+        return f"{versions[0][0]} v{versions[0][1]} leaderboard"
+    names = sorted({p for p, _ in versions})
+    return f"{', '.join(names)} leaderboard" if len(names) <= 3 else "curious_bench leaderboard"
+
+
+def headline_snippet(rows: list[Row], baseline: str) -> str:
+    """The pre-registered measures and the headline tables alone (`headline.md`), for pages
+    that embed the result (the docs home page)."""
+    lines = [line for line in primary_markdown(rows)
+             if not line.startswith("## ") and not line.startswith("Declared with")]
+    for headline in headlines(rows):
+        lines += headline_markdown(headline, baseline)[2:]
+    text = "\n".join(lines).replace(f" ([{READING.lower()}](#{_anchor(READING)}))", "")
+    return text.strip() + "\n"
 
 
 def to_csv(rows: list[Row]) -> str:
@@ -793,11 +813,13 @@ def write(store_path: str | pathlib.Path, out_dir: str | pathlib.Path = DEFAULT_
     rows = build_rows(trials, baseline, failed)  # refuses repeated seeds before writing
     groups = group(trials)
     images = _figures(groups, out_dir) if with_figures else []
-    paths = {"md": out_dir / "leaderboard.md", "csv": out_dir / "leaderboard.csv",
+    paths = {"md": out_dir / "leaderboard.md", "headline": out_dir / "headline.md",
+             "csv": out_dir / "leaderboard.csv",
              "html": out_dir / "leaderboard.html", "records": out_dir / "records.csv"}
     paths["md"].write_text(to_markdown(rows, baseline, images,
                                        order_markdown(groups) + selection_markdown(groups)
                                        + fault_markdown(groups, baseline)))
+    paths["headline"].write_text(headline_snippet(rows, baseline))
     paths["csv"].write_text(to_csv(rows))
     paths["html"].write_text(to_html(rows, baseline, images))
     paths["records"].write_text(records_csv(trials))

@@ -402,17 +402,22 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
     results, cost = tables(study, store)
     growth = growth_exponents(study, store.trials(study.name))
     primary = primary_tests(study, store.trials(study.name))
-    title = f"Scaling study `{study.study}` (v{study.version}): {study.description}"
+    title = f"Scaling study {study.study} v{study.version}"
+    about = f"{study.description[0].upper()}{study.description[1:]}.\n\n"
     source = f"\nRegenerate: `{command}`\n" if command else ""
     tested = (f"## Pre-registered primary test\n\n{primary_markdown(study, primary)}\n"
               if study.primary else "")
     files = {
-        "results.md": f"# {title}\n\n{tested}## Every point\n\n"
+        "results.md": f"# {title}: results\n\n{about}"
+                      f"![{study.competence_module}'s time to competence and success against "
+                      f"the number of modules, per agent](results.png)\n\n{tested}"
+                      f"## Every point\n\n"
                       f"{results_markdown(study, results)}\n## Growth with N\n\n"
                       f"{growth_markdown(study, growth)}{source}",
         "growth.csv": to_csv(growth, GROWTH_COLUMNS),
         "results.csv": to_csv(results, RESULT_COLUMNS),
-        "cost.md": f"# {title}: cost\n\n{cost_markdown(cost)}{source}",
+        "cost.md": f"# {title}: cost\n\n{about}![wall time and memory against the number "
+                   f"of modules](cost.png)\n\n{cost_markdown(cost)}{source}",
         "cost.csv": to_csv(cost, COST_COLUMNS),
         **({"primary.csv": to_csv(primary, PRIMARY_COLUMNS)} if study.primary else {}),
     }

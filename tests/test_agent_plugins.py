@@ -88,3 +88,25 @@ def test_importing_the_package_loads_no_plugins(tmp_path):
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "inverse-competence"
+
+
+def test_the_example_plugin_runs_and_joins_the_leaderboard(tmp_path):
+    """examples/my_agents.py, as the docs tell a user to run it: listed, trained on the smoke
+    protocol, ranked against the baseline."""
+    import pathlib
+
+    examples = pathlib.Path(__file__).resolve().parents[1] / "examples"
+    env = dict(os.environ, CURIOUS_BENCH_AGENT_MODULES="my_agents",
+               PYTHONPATH=os.pathsep.join(filter(None, [str(examples),
+                                                        os.environ.get("PYTHONPATH")])))
+    store, board = tmp_path / "r.sqlite", tmp_path / "board"
+    cli = [sys.executable, "-m", "curious_bench.cli"]
+    for args in (["list"],
+                 ["run", "--protocol", "smoke", "--agent", "my-agent", "muvfa-random",
+                  "--store", str(store), "--work-dir", str(tmp_path / "w")],
+                 ["leaderboard", "--store", str(store), "--out-dir", str(board)]):
+        out = subprocess.run(cli + args, env=env, capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr[-2000:]
+        if args[0] == "list":
+            assert "my-agent: CURIOUS with eps 0.2" in out.stdout
+    assert "| my-agent |" in (board / "leaderboard.md").read_text()

@@ -49,3 +49,11 @@ def test_the_site_publishes_the_tables_csvs_and_no_build_code(site):
     assert not list(site.rglob("*.py"))
     for path in ROOT.glob("leaderboard/*/leaderboard.csv"):
         assert (site / path.relative_to(ROOT)).is_file(), path
+
+
+def test_the_home_page_shows_a_result_and_each_scaling_page_its_figure(site):
+    home = (site / "index.html").read_text()
+    assert "<img" in home and "<table" in home
+    for page in ROOT.glob("leaderboard/scaling/*/results.md"):
+        built = site / page.relative_to(ROOT).with_suffix("") / "index.html"
+        assert '<img' in built.read_text() and "results.png" in built.read_text(), page
