@@ -16,10 +16,10 @@ LP: `LearningProgress` selects by them, `Uniform` only tracks them.
 The queues are fixed-size circular arrays of 2l results plus a count per module, with
 w = min(size // 2, l):
   competence C = mean of the newest w results,  LP = |mean(newest w) - mean(the w before)|,
-and C = LP = 0 while a module has fewer than 2 results (w = 0). This LP follows the SPEC. A review
-read the original CURIOUS code as |sum(newest w) - sum(the w before)| / (2w), half of it (not
-verified here); if so, recorded `lp` (Fig. 2) curves are 2x the original's values. Selection
-probabilities, which normalise |LP|, are the same either way.
+and C = LP = 0 while a module has fewer than 2 results (w = 0). This LP follows the SPEC. The
+original (flowersteam/curious, `baselines/her/queues.py`) divides the difference of sums by 2w,
+so its LP is half this one and recorded `lp` (Fig. 2) curves are 2x its values; selection
+probabilities, which normalise |LP|, are the same. It also first updates at 3 results, not 2.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
     python benchmarks/gpu_check.py --out leaderboard/benchmarks/gpu_check.json
 
-Meant for the first time a GPU machine is within reach (about 5-8 minutes on one GPU, no
+Meant for the first time a GPU machine is within reach (sized for a short device lease, no
 network); it also runs on a CPU, and the test suite runs it at a tiny size (`--tiny`). It
 records, in one JSON file written after every measurement (so a timed-out run keeps what it
 had):

@@ -40,51 +40,41 @@ from curious_bench.core.registry import lookup
 
 STANDIN_TASK = "PointPush-Standin-v1"
 
-# Budgets in one place. The CPU tiers are sized from two measured costs on a 2-core CPU: the
-# learner does about 70 000 sample-updates/s (compute-bound) and training physics about 3 500
-# (2 cubes) to 5 500 (1 cube) env steps/s. Reach needs about 1e5 sample-updates alone, Push about
-# 1e8 with the original learner at batch 4 864 and 1.3e7 with the `small` preset (the
-# learnability protocols, leaderboard/legacy/learnability/), so only a tier with that preset
-# (develop) can teach Push on a CPU.
-# Module selection then matters only if the selector sees enough self-evaluations of the module
-# being learned: `tier_summary` reports them per module and epoch next to the sample-updates per
-# env step, for the tier table (docs/running.md).
+# Budgets in one place. Each CPU tier is sized from what a module needs to be learned (the
+# learnability protocols' sample-updates, leaderboard/learnability/) and from the
+# self-evaluations per module and epoch that selection needs (`tier_summary`); measured costs
+# are in docs/running.md and the dated notes.
 BUDGETS: dict[str, TrainConfig] = {
     "smoke": TrainConfig(n_envs=2, n_epochs=2, cycles_per_epoch=2, n_updates=2, batch_size=16,
                          buffer_episodes=8, n_eval=4),
     # quick v3: 160 rollouts (16 self-evaluations: one per module of a 16-module task) and
     # 600 updates at batch 256 per epoch, 10 epochs: 80 000 env steps and 1.54 M sample-updates
-    # per seed, every episode kept. Measured cost on 2 cores: about 25 s per epoch for 5 seeds.
+    # per seed, every episode kept.
     "quick": TrainConfig(n_envs=32, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                          batch_size=256, buffer_episodes=1_600, n_eval=20),
     # allocation v1: quick's updates (600 at batch 256 per epoch, 10 epochs) with 8x its
     # rollouts (1 280 per epoch), so that on 16 modules each module gets 8 self-evaluations per
     # epoch instead of 1: LP can then see Reach's first successes while uniform selection still
-    # spends 15/16 of its updates on distractors. Rollouts are the cheap part on a CPU (physics
-    # about 5 500 env steps/s with 1 cube): 640 000 env steps and 1.54 M sample-updates per
-    # seed, every episode kept. Sized from `tier_summary` before any run of it.
+    # spends 15/16 of its updates on distractors: 640 000 env steps and 1.54 M sample-updates
+    # per seed, every episode kept.
     "allocation": TrainConfig(n_envs=256, n_epochs=10, cycles_per_epoch=5, n_updates=120,
                               batch_size=256, buffer_episodes=12_800, n_eval=20),
     # The allocation scaling study v1: allocation v1's totals (640 000 env steps and
     # 1.54 M sample-updates per seed, the same 2.4 sample-updates per env step) in 40 epochs of
-    # 16 000 env steps instead of 10 of 64 000, so that a time to 0.9 near allocation's median
-    # (352-448k) is resolved to about 4 %. Per env step every module gets the same
-    # self-evaluations as in allocation (2 per epoch at 16 modules).
+    # 16 000 env steps instead of 10 of 64 000, so that a time to 0.9 is resolved to 16 000.
+    # Per env step every module gets the same self-evaluations as in allocation.
     "scaling-allocation": TrainConfig(n_envs=64, n_epochs=40, cycles_per_epoch=5, n_updates=30,
                                       batch_size=256, buffer_episodes=12_800, n_eval=20),
     # perturbation v1: allocation's rates (2.4 sample-updates per env step, 20 evaluation
     # episodes, 12 800 episodes kept) in epochs of 32 000 env steps, so that a recovery is
     # resolved to 32 000: 64 epochs, 2.048 M env steps per seed. Its fault comes after 24
-    # epochs (768 000), 320 000 past the slowest seed of allocation v2 to Reach 0.9, and
-    # leaves 40 epochs, twice the replay buffer's turnover of 20, to relearn.
+    # epochs, past every allocation v2 seed's time to Reach 0.9 (tests/test_protocol.py checks
+    # the margin), and leaves 40 epochs, twice the replay buffer's turnover, to relearn.
     "perturbation": TrainConfig(n_envs=128, n_epochs=64, cycles_per_epoch=5, n_updates=60,
                                 batch_size=256, buffer_episodes=12_800, n_eval=20),
     # develop v1: the `small` learner preset (3 x 128, batch 256, 40 updates per 16
     # episodes: 12.8 sample-updates per env step) on R2P4D, 1.6 M env steps and 2.05e7
-    # sample-updates per seed in 40 epochs of 40 000 env steps (a time to 0.5 near 1 M is known
-    # to 4 %). Measured on 2 cores: 430 us per seed and env step with 4 seeds vmapped, 490 with
-    # 2, so seeds 0-3, 4-7 and 8-9 take about 1.97 h per agent (notes/2026-12-18-develop.md);
-    # measured once run: about 2.4 h per agent.
+    # sample-updates per seed in 40 epochs of 40 000 env steps.
     "develop": TrainConfig(n_envs=16, n_epochs=40, cycles_per_epoch=50, n_updates=40,
                            batch_size=256, buffer_episodes=20_000, n_eval=60),
     # The develop pilot v1: develop v1's epochs, 60 of them (2.4 M env steps per seed), to see
@@ -94,7 +84,7 @@ BUDGETS: dict[str, TrainConfig] = {
     # learnability v1: one module alone at the original's learner budget (its 19 workers: 38
     # episodes and 40 updates at batch 4 864 per cycle, 50 cycles; 95 000 env steps and 9.7e6
     # sample-updates per epoch), every episode kept; a seed ends once it has held 0.9 for two
-    # epochs (Push did at 1.05 M env steps, leaderboard/legacy/learnability/).
+    # epochs.
     "learnability": TrainConfig(n_envs=38, n_epochs=22, cycles_per_epoch=50, n_updates=40,
                                 batch_size=4_864, buffer_episodes=40_000, n_eval=40,
                                 stop_at=0.9),
@@ -425,8 +415,8 @@ def _protocols() -> dict[str, Protocol]:
     return {
         "smoke": Protocol("smoke", 1, "CI: stand-in task, every agent, tiny budget",
                           (STANDIN_TASK,), every_agent, (0, 1), BUDGETS["smoke"]),
-        # The four reference agents and every user agent (plug-ins), so that the tier keeps its
-        # measured 50 minutes; other shipped agents (curious-td3) join with `--agent NAME`.
+        # The four reference agents and every user agent (plug-ins); other shipped agents
+        # (curious-td3) join with `--agent NAME`.
         "quick": Protocol("quick", 3, "a CPU user's first run: the 4-module task, and Reach among "
                           "15 distractors (16 modules), 5 seeds",
                           (tasks.fetch_id("1A15D"), tasks.fetch_id("4M")), quick_agents,

@@ -12,8 +12,8 @@ Studies (protocols with series, `protocol.scaling_study`; stored under protocol 
            CI, says nothing about the Fetch tasks
   reduced  the default, sized for a small CPU: Reach + 0, 7, 15 distractors and 1, 4, 10
            achievable modules, 5 seeds, the `scaling-reduced` budget (quick's); curious and
-           muvfa-random only (15 cells would take about 2 hours; inverse-competence's ranking
-           among 15 distractors is on the quick protocol's 1A15D row)
+           muvfa-random only (inverse-competence's ranking among 15 distractors is on the
+           quick protocol's 1A15D row)
   full     both series to their ends (16 and 13 modules), 10 seeds, the paper's budget
 
 `run(study, store, work_dir, executor)` runs the cells not yet finished (any executor: local or
