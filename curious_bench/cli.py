@@ -103,9 +103,9 @@ Executor = Annotated[ExecutorOptions, tyro.conf.OmitArgPrefixes, tyro.conf.arg(n
 
 
 def _check_dir_writable(path: pathlib.Path, what: str) -> None:
-    from curious_bench import leaderboard  # imports matplotlib: only when a command needs it
+    from curious_bench.store import check_writable
 
-    leaderboard.check_writable(path, what)
+    check_writable(path, what)
 
 
 def check_at_least(minimum: float, **flags) -> None:

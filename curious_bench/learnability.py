@@ -16,7 +16,7 @@ import pathlib
 
 import numpy as np
 
-from curious_bench import leaderboard, stats, tasks
+from curious_bench import results, stats, tasks
 from curious_bench.baselines import agents, ddpg
 from curious_bench.store import Store, Trial
 
@@ -25,14 +25,14 @@ THRESHOLDS = stats.COMPETENCE_THRESHOLDS  # the study table's success levels
 PEAK_RECORD = pathlib.Path("leaderboard") / "benchmarks" / "learner_peak.json"
 
 
-def read(paths: list[pathlib.Path], prefix: str = "") -> dict[leaderboard.Key, list[Trial]]:
+def read(paths: list[pathlib.Path], prefix: str = "") -> dict[results.Key, list[Trial]]:
     """The finished trials of the stores at `paths` (of protocols starting with `prefix`),
     grouped as the leaderboard groups them."""
     trials = []
     for path in paths:
         with Store(path, create=False) as store:
             trials += [t for t in store.trials() if t.meta["protocol"].startswith(prefix)]
-    return leaderboard.group(trials)
+    return results.group(trials)
 
 
 def config(t: Trial) -> dict:
@@ -135,7 +135,7 @@ def _run(curve, t: Trial) -> str:
             f"{_SECS(wall(t)[-1])}, {curve[-1]:.2f}")
 
 
-def study_table(groups: dict[leaderboard.Key, list[Trial]], command: str = "") -> str:
+def study_table(groups: dict[results.Key, list[Trial]], command: str = "") -> str:
     """Markdown: one summary row per group (its seeds' mean curve), then per group and seed the
     sample-updates, env steps and wall time until eval success first reached each of
     THRESHOLDS, censored at the run's end; with FLOPs per sample-update and the devices."""
@@ -184,7 +184,7 @@ def study_table(groups: dict[leaderboard.Key, list[Trial]], command: str = "") -
     return "\n".join(head + summary + ["", "## Per seed", ""] + details)
 
 
-def epoch_table(groups: dict[leaderboard.Key, list[Trial]], epoch: int) -> str:
+def epoch_table(groups: dict[results.Key, list[Trial]], epoch: int) -> str:
     """Markdown: one row per group, its eval success at `epoch` per seed and mean, and the lift
     probe's success on goals in the air where there is one; a group short of `epoch` says how
     far it got."""

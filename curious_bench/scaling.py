@@ -32,7 +32,7 @@ import pathlib
 
 import numpy as np
 
-from curious_bench import leaderboard, stats
+from curious_bench import results, stats
 from curious_bench.baselines import agents as agent_registry
 from curious_bench.core.registry import lookup
 from curious_bench.protocol import (
@@ -79,7 +79,7 @@ def run(study: Protocol, store: Store, work_dir: str, executor=None, **kwargs):
 
 
 # -- aggregation: the store's trials -> table rows (pure) ---------------------------------------
-# The statistics are the leaderboard's (`leaderboard.build_rows`: one group per protocol
+# The statistics are the leaderboard's (`results.build_rows`: one group per protocol
 # version, budget, task and agent, a repeated seed refused, the same tests and p columns); a
 # scaling row is a leaderboard row placed on its series point.
 def study_trials(study: Protocol, trials: list[Trial]) -> list[Trial]:
@@ -114,7 +114,7 @@ def _mark(mark: str) -> str:
     return "" if mark == "baseline" else mark  # the tables leave the baseline's cells blank
 
 
-def _scaling_row(point, row: leaderboard.Row, module: str) -> dict:
+def _scaling_row(point, row: results.Row, module: str) -> dict:
     out = dict(series=point.series, n_modules=point.n_modules, task=point.task_id,
                agent=row.agent, seeds=row.seeds, failed=len(row.failed_epochs),
                final=row.final, final_ci=row.final_ci, final_mark=_mark(row.final_mark),
@@ -125,7 +125,7 @@ def _scaling_row(point, row: leaderboard.Row, module: str) -> dict:
     for h in stats.COMPETENCE_THRESHOLDS:
         median, censored, mark = row.times.get((module, h), (nan, False, ""))
         if row.seeds == 0:
-            mark = leaderboard.FAILED
+            mark = results.FAILED
         q25, q75 = row.time_quartiles.get((module, h), (nan, nan))
         early, late = row.time_p.get((module, h), (nan, nan))
         name = f"t{round(100 * h)}"
@@ -139,7 +139,7 @@ def result_rows(study: Protocol, trials: list[Trial], failed: list[Trial] = ()) 
     """One row per (series point, agent): final success and AUC with 95 % CIs, the study's
     module's times to 0.5 and 0.9 (median and quartiles over seeds), marks and p against the
     baseline, over the finished seeds; `failed` counts the seeds whose training diverged."""
-    rows = leaderboard.build_rows(study_trials(study, trials), study.baseline,
+    rows = results.build_rows(study_trials(study, trials), study.baseline,
                                   study_trials(study, list(failed)))
     by_cell = {(r.task, r.agent): r for r in rows}
     return [_scaling_row(p, by_cell[p.task_id, agent], study.competence_module)
@@ -303,7 +303,7 @@ def cost_rows(study: Protocol, trials: list[Trial]) -> list[dict]:
                              compile_s=float(sum(m["compile_time"] for m in metas)),
                              wall_s=float(sum(m["wall_time"] for m in metas)),
                              peak_memory_mib=max(memory) / 2**20 if memory else float("nan"),
-                             device=leaderboard.devices(point)))
+                             device=results.devices(point)))
     return rows
 
 
@@ -399,7 +399,7 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
 
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    results, cost = tables(study, store)
+    rows, cost = tables(study, store)
     growth = growth_exponents(study, store.trials(study.name))
     primary = primary_tests(study, store.trials(study.name))
     title = f"Scaling study {study.study} v{study.version}"
@@ -412,10 +412,10 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
                       f"![{study.competence_module}'s time to competence and success against "
                       f"the number of modules, per agent](results.png)\n\n{tested}"
                       f"## Every point\n\n"
-                      f"{results_markdown(study, results)}\n## Growth with N\n\n"
+                      f"{results_markdown(study, rows)}\n## Growth with N\n\n"
                       f"{growth_markdown(study, growth)}{source}",
         "growth.csv": to_csv(growth, GROWTH_COLUMNS),
-        "results.csv": to_csv(results, RESULT_COLUMNS),
+        "results.csv": to_csv(rows, RESULT_COLUMNS),
         "cost.md": f"# {title}: cost\n\n{about}![wall time and memory against the number "
                    f"of modules](cost.png)\n\n{cost_markdown(cost)}{source}",
         "cost.csv": to_csv(cost, COST_COLUMNS),
@@ -424,7 +424,7 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
     for name, text in files.items():
         (out / name).write_text(text)
     paths = [out / name for name in files]
-    paths.append(scaling_figures.results_figure(study, results, out / "results.png"))
+    paths.append(scaling_figures.results_figure(study, rows, out / "results.png"))
     paths.append(scaling_figures.cost_figure(cost, out / "cost.png"))
     return paths
 

@@ -334,3 +334,15 @@ def to_json(x: Any) -> str | None:
 def scalars_json(values: dict[str, float]) -> str:
     """A dict of scalars as JSON with NaN/inf as null (`json.dumps` would write invalid NaN)."""
     return json.dumps({k: float(v) if np.isfinite(v) else None for k, v in values.items()})
+
+
+def check_writable(out_dir: pathlib.Path, what: str = "output directory") -> None:
+    """A clear one-line error before any work when `out_dir` (the `what`) cannot be written."""
+    out_dir = pathlib.Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise UserError(f"cannot write to {what} {out_dir}: {e.strerror or e}") from None

@@ -10,7 +10,7 @@ from rich.console import Console
 
 from curious_bench import leaderboard as lb
 from curious_bench import protocol as proto
-from curious_bench import runner
+from curious_bench import results, runner
 from curious_bench import store as st
 from curious_bench.baselines import agents
 
@@ -111,7 +111,7 @@ def test_one_diverged_seed_fails_alone(tmp_path):
         store.write_results(trials, epochs)
         assert store.finished(result.trial_ids) == {result.trial_ids[0]}
         assert store.failed(result.trial_ids) == {result.trial_ids[1]}
-        rows = lb.build_rows(store.trials(), failed=store.trials(status="failed"))
+        rows = results.build_rows(store.trials(), failed=store.trials(status="failed"))
     (row,) = rows
     assert row.seeds == 1 and row.failed_epochs == (2,)
     assert lb._seeds(row) == "1 + 1 failed (diverged at epoch 2)"

@@ -130,3 +130,18 @@ def test_no_file_imports_a_layer_folder_by_its_bare_name():
              for p in (ROOT / folder).rglob("*.py")]
     assert len(files) > 50
     assert [hit for p in files for hit in bare_folder_imports(p)] == []
+
+
+def test_the_results_model_and_the_runner_do_not_import_matplotlib():
+    """Only the views draw: the run, the model and the scaling and learnability tables import
+    without matplotlib (the CLI's `run` included)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import curious_bench.runner, curious_bench.results, "
+            "curious_bench.scaling, curious_bench.learnability, curious_bench.cli; "
+            "print(sorted(m for m in sys.modules if m.startswith('matplotlib')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "[]"

@@ -10,6 +10,7 @@ import pytest
 
 from curious_bench import leaderboard as lb
 from curious_bench import protocol as proto
+from curious_bench import results as res
 from curious_bench import stats
 from curious_bench.core.errors import UserError
 from curious_bench.store import Store, to_json
@@ -53,7 +54,7 @@ def test_different_budgets_and_versions_never_share_a_row(store):
         _trial(store, "curious", seed, 0.5)
         _trial(store, "curious", seed, 0.9, budget=OTHER_BUDGET)
         _trial(store, "curious", seed, 0.1, version=2)
-    rows = lb.build_rows(store.trials())
+    rows = res.build_rows(store.trials())
     assert len(rows) == 3 and all(r.seeds == 3 for r in rows)
     finals = {(r.version, r.budget): r.final for r in rows}
     assert finals == {(1, proto.budget_digest(BUDGET)): pytest.approx(0.5),
@@ -65,7 +66,7 @@ def test_a_repeated_seed_in_one_group_is_refused(store):
     _trial(store, "curious", 0, 0.5)
     _trial(store, "curious", 0, 0.6, tag="-agent-edited")  # another config, same group and seed
     with pytest.raises(ValueError, match="seed 0 appears in 2 trials"):
-        lb.build_rows(store.trials())
+        res.build_rows(store.trials())
 
 
 def test_custom_budgets_get_their_own_protocol_name():
@@ -80,10 +81,10 @@ def test_marks_say_why_there_is_none(store):
         _trial(store, "curious", seed, 0.9)
         _trial(store, "muvfa-random", seed, 0.1)
         _trial(store, "her-flat", seed, 0.9, budget=OTHER_BUDGET)  # no baseline at its budget
-    rows = {(r.agent, r.budget): r for r in lb.build_rows(store.trials())}
+    rows = {(r.agent, r.budget): r for r in res.build_rows(store.trials())}
     assert rows[("curious", proto.budget_digest(BUDGET))].final_mark == stats.NOT_TESTABLE
     assert rows[("muvfa-random", proto.budget_digest(BUDGET))].final_mark == "baseline"
-    assert rows[("her-flat", proto.budget_digest(OTHER_BUDGET))].final_mark == lb.NO_BASELINE
+    assert rows[("her-flat", proto.budget_digest(OTHER_BUDGET))].final_mark == res.NO_BASELINE
     md = lb.to_markdown(list(rows.values()), lb.DEFAULT_BASELINE)
     assert "Student-t" in md and "too few seeds for alpha = 0.01" in md
     assert "wall time (s, the row's cells summed, incl. compile)" in md
@@ -94,7 +95,7 @@ def test_a_rows_wall_time_is_its_cells_summed_once_each(store):
     for seed in range(5):
         _trial(store, "curious", seed, 0.5, cell="a" if seed < 3 else "b",
                wall=100.0 if seed < 3 else 40.0)
-    (row,) = lb.build_rows(store.trials())
+    (row,) = res.build_rows(store.trials())
     assert row.wall_time == 140.0
     (line,) = csv.DictReader(io.StringIO(lb.to_csv([row])))
     assert float(line["cells_wall_time_s"]) == 140.0
@@ -102,7 +103,7 @@ def test_a_rows_wall_time_is_its_cells_summed_once_each(store):
     first = store.trials()[0]
     diverged = dataclasses.replace(first, meta={**first.meta, "cell_id": "d", "seed": 9,
                                                 "wall_time": 7.0, "failed_epoch": 2})
-    (row,) = lb.build_rows(store.trials(), failed=[diverged])
+    (row,) = res.build_rows(store.trials(), failed=[diverged])
     assert row.wall_time == 147.0 and row.failed_epochs == (2,)
 
 
@@ -111,12 +112,12 @@ def test_a_row_names_every_device_its_seeds_ran_on(store):
     for seed in range(5):
         _trial(store, "curious", seed, 0.5, device="cpu A" if seed < 3 else "cpu B")
         _trial(store, "muvfa-random", seed, 0.5, device="cpu A")
-    rows = {r.agent: r for r in lb.build_rows(store.trials())}
+    rows = {r.agent: r for r in res.build_rows(store.trials())}
     assert rows["curious"].device == "cpu A (3 seeds); cpu B (2 seeds)"
     assert rows["muvfa-random"].device == "cpu A"
     _trial(store, "her-flat", 0, 0.5, device="cpu A")
     _trial(store, "her-flat", 1, 0.5, device=None)  # a store row without a device
-    (row,) = [r for r in lb.build_rows(store.trials()) if r.agent == "her-flat"]
+    (row,) = [r for r in res.build_rows(store.trials()) if r.agent == "her-flat"]
     assert row.device == "cpu A (1 seed); unknown device (1 seed)"
 
 
@@ -124,7 +125,7 @@ def test_enough_seeds_get_a_mark(store):
     for seed in range(5):  # 5 vs 5 fully separated: p = 1/252 < 0.01
         _trial(store, "curious", seed, 0.8 + 0.01 * seed)
         _trial(store, "muvfa-random", seed, 0.1 + 0.01 * seed)
-    rows = {r.agent: r for r in lb.build_rows(store.trials())}
+    rows = {r.agent: r for r in res.build_rows(store.trials())}
     assert rows["curious"].final_mark == "▲" and rows["curious"].auc_mark == "▲"
     # the p behind each mark, both tails, exact: complete separation of 5 vs 5 is 1/252
     assert rows["curious"].final_p[0] == pytest.approx(1 / 252)
@@ -152,7 +153,7 @@ def test_write_keeps_only_the_seeds_asked_for(store, tmp_path):
 def test_per_module_success_ignores_unevaluated_seeds(store):
     _trial(store, "curious", 0, 0.5, modules=(0.2, np.nan))
     _trial(store, "curious", 1, 0.5, modules=(0.4, 0.6))
-    (row,) = lb.build_rows(store.trials())
+    (row,) = res.build_rows(store.trials())
     assert row.modules == {"reach": pytest.approx(0.3), "push0": pytest.approx(0.6)}
 
 
@@ -174,7 +175,7 @@ def test_time_to_competence_known_answer_with_censoring(store, tmp_path):
                curve=[(0.6, 0.0), (0.9, 0.0), (1.0, 0.1), (1.0, 0.2)])
         _trial(store, "muvfa-random", seed, 0.3,
                curve=[(0.0, 0.0), (0.2, 0.0), (0.5, 0.0), (0.6, 0.1)])
-    rows = {r.agent: r for r in lb.build_rows(store.trials())}
+    rows = {r.agent: r for r in res.build_rows(store.trials())}
     cur, rnd = rows["curious"].times, rows["muvfa-random"].times
     assert cur["reach", 0.5] == (100.0, False, "▲") and cur["reach", 0.9] == (200.0, False, "▲")
     assert rnd["reach", 0.5] == (300.0, False, "") and rnd["reach", 0.9] == (400.0, True, "")
@@ -202,7 +203,7 @@ def test_headline_shows_only_the_latest_version(store):
     for seed in range(2):
         _trial(store, "curious", seed, 0.5)
         _trial(store, "curious", seed, 0.1, version=2)
-    md = lb.to_markdown(lb.build_rows(store.trials()), lb.DEFAULT_BASELINE)
+    md = lb.to_markdown(res.build_rows(store.trials()), lb.DEFAULT_BASELINE)
     headline, full = md.split("## Every row")
     assert "## smoke v2" in headline and "smoke v1" not in headline
     assert "smoke v1" in full and "smoke v2" in full
@@ -212,7 +213,7 @@ def test_headline_never_mixes_two_budgets_of_one_version(store):
     for seed in range(2):
         _trial(store, "curious", seed, 0.5)
         _trial(store, "muvfa-random", seed, 0.9, budget=OTHER_BUDGET)
-    md = lb.to_markdown(lb.build_rows(store.trials()), lb.DEFAULT_BASELINE)
+    md = lb.to_markdown(res.build_rows(store.trials()), lb.DEFAULT_BASELINE)
     headline = md.split("## Every row")[0]
     assert headline.count("## smoke v1, budget") == 2
 
@@ -222,7 +223,7 @@ def test_row_numbers_known_answer(store):
     # steps: AUC over env steps of the curve (final/2, final) is 0.75 * final.
     for seed, final in enumerate((0.2, 0.5, 0.8)):
         _trial(store, "curious", seed, final)
-    (row,) = lb.build_rows(store.trials())
+    (row,) = res.build_rows(store.trials())
     assert row.final == pytest.approx(0.5)
     assert row.final_ci == pytest.approx(4.302653 * 0.3 / np.sqrt(3), rel=1e-5)  # t(.975, 2)
     assert row.auc == pytest.approx(0.75 * 0.5)
@@ -234,13 +235,15 @@ def test_a_pre_registered_primary_measure_known_answer(store, tmp_path, monkeypa
     # The mean of reach and push0: curious's 0.8 then 1.0 reaches 0.9 at 200 steps; the
     # baseline's 0.5 then 0.6 never does (censored at 200): 5 vs 5 seeds fully separated.
     measure = proto.PrimaryMeasure(("reach", "push0"), 0.9, "curious", "muvfa-random")
-    monkeypatch.setattr(lb, "registered_primary", lambda name, version: measure)
+    for module in (res, lb):  # the model tests it, the page says it
+        monkeypatch.setattr(module, "registered_primary", lambda name, version: measure)
     five = dataclasses.replace(proto.get_protocol("smoke"), seeds=tuple(range(5)))
-    monkeypatch.setattr(lb, "get_protocol", lambda name: five)  # as if smoke declared 5 seeds
+    for module in (res, lb):  # as if smoke declared 5 seeds
+        monkeypatch.setattr(module, "get_protocol", lambda name: five)
     for seed in range(5):
         _trial(store, "curious", seed, 0.9, curve=[(0.9, 0.7), (1.0, 1.0)])
         _trial(store, "muvfa-random", seed, 0.6, curve=[(0.9, 0.1), (1.0, 0.2)])
-    rows = {r.agent: r for r in lb.build_rows(store.trials())}
+    rows = {r.agent: r for r in res.build_rows(store.trials())}
     assert rows["curious"].primary == "t90(mean of reach, push0)"
     assert rows["curious"].primary_time == (200.0, False)
     assert rows["muvfa-random"].primary_time == (200.0, True)
@@ -260,11 +263,12 @@ def test_a_primary_test_on_part_of_the_seeds_is_not_the_registered_look(store, m
     # smoke declares seeds 0 and 1; with seed 1 of the baseline missing the test is computed
     # but not announced as the pre-registered result.
     measure = proto.PrimaryMeasure(("reach",), 0.9, "curious", "muvfa-random")
-    monkeypatch.setattr(lb, "registered_primary", lambda name, version: measure)
+    for module in (res, lb):  # the model tests it, the page says it
+        monkeypatch.setattr(module, "registered_primary", lambda name, version: measure)
     for seed in (0, 1):
         _trial(store, "curious", seed, 0.9, curve=[(0.9, 0.7), (1.0, 1.0)])
     _trial(store, "muvfa-random", 0, 0.6, curve=[(0.9, 0.1), (1.0, 0.2)])
-    rows = lb.build_rows(store.trials())
+    rows = res.build_rows(store.trials())
     (tested,) = [r for r in rows if r.agent == "curious"]
     assert np.isfinite(tested.primary_p[0]) and not tested.primary_complete
     md = "\n".join(lb.primary_markdown(rows))
@@ -274,14 +278,14 @@ def test_a_primary_test_on_part_of_the_seeds_is_not_the_registered_look(store, m
     for seed in (1, 2):
         _trial(store, "muvfa-random", seed, 0.6, curve=[(0.9, 0.1), (1.0, 0.2)])
     _trial(store, "curious", 2, 0.9, curve=[(0.9, 0.7), (1.0, 1.0)])
-    (tested,) = [r for r in lb.build_rows(store.trials()) if r.agent == "curious"]
+    (tested,) = [r for r in res.build_rows(store.trials()) if r.agent == "curious"]
     assert tested.seeds == 3 and not tested.primary_complete
 
 
 def test_rows_of_a_protocol_without_a_primary_measure_have_none(store):
     for seed in range(2):
         _trial(store, "curious", seed, 0.5)
-    (row,) = lb.build_rows(store.trials())
+    (row,) = res.build_rows(store.trials())
     assert row.primary == "" and lb.primary_markdown([row]) == []
 
 
@@ -291,7 +295,7 @@ def test_module_selection_is_averaged_per_seed_over_the_run_and_at_the_end(store
     _trial(store, "curious", 1, 0.5, probs=[(0.4, 0.2, 0.4), (0.8, 0.1, 0.1)])
     for seed in range(2):
         _trial(store, "muvfa-random", seed, 0.5, probs=uniform)
-    lines = lb.selection_markdown(lb.group(store.trials()))
+    lines = lb.selection_markdown(res.group(store.trials()))
     assert lines[0] == "## Module selection"
     assert "| agent | reach | push0 | distractors (1, summed) |" in lines
     # per seed (run mean, last): reach (0.4, 0.6), (0.6, 0.8); push0 (0.3, 0.2), (0.15, 0.1);
@@ -304,7 +308,7 @@ def test_module_selection_is_averaged_per_seed_over_the_run_and_at_the_end(store
 
 def test_no_selection_table_without_recorded_probabilities(store):
     _trial(store, "curious", 0, 0.5)
-    assert lb.selection_markdown(lb.group(store.trials())) == []
+    assert lb.selection_markdown(res.group(store.trials())) == []
 
 
 def test_developmental_order_counts_each_seeds_order(store, tmp_path):
@@ -316,7 +320,7 @@ def test_developmental_order_counts_each_seeds_order(store, tmp_path):
     trials = store.trials()
     assert [stats.passing_order(t, 0.5) for t in trials] == (
         3 * ["reach < push0"] + ["reach = push0", "reach"])
-    lines = lb.order_markdown(lb.group(trials))
+    lines = lb.order_markdown(res.group(trials))
     assert lines[0] == "## Developmental order"
     row = next(line for line in lines if line.startswith("| curious"))
     assert row == ("| curious | reach < push0 (3)<br>reach = push0 (1)<br>reach (1) | "
@@ -332,7 +336,7 @@ def test_a_headline_cell_with_fewer_seeds_than_its_task_label_says_how_many(stor
         _trial(store, "curious", seed, 0.5)
     for seed in range(2):
         _trial(store, "muvfa-random", seed, 0.5)
-    (headline,) = lb.headlines(lb.build_rows(store.trials()))
+    (headline,) = lb.headlines(res.build_rows(store.trials()))
     ((label, (mine, theirs)),) = headline.rows
     assert "3 seeds" in label and headline.agents == ["curious", "muvfa-random"]
     assert theirs[-1] == "2 seeds" and not any("seeds" in part for part in mine)
@@ -364,7 +368,7 @@ def test_around_the_fault_known_answer(store, tmp_path):
         _faulted(store, "curious", seed, [1, 1, 0, 0.5, 0.95, 1], [0.3, 0.3, 0.7, 0.8, 0.5, 0.4],
                  [0.1, 0.0, 0.4, 0.3, 0.1, 0.0])
         _faulted(store, "muvfa-random", seed, [1, 1, 0, 0, 0.5, 0.9], [0.6] * 6, [0.0] * 6)
-    groups = lb.group(store.trials())
+    groups = res.group(store.trials())
     trials = next(ts for k, ts in groups.items() if k.agent == "curious")
     spot = fault.fault_of(trials[0])
     assert spot == fault.Fault("reach", 2, 200.0)
@@ -376,7 +380,7 @@ def test_around_the_fault_known_answer(store, tmp_path):
                                       if k.agent == "muvfa-random")[0], spot)
     assert np.isnan(random["doubled"])  # twice 0.6 exceeds 1: no share can double it
     s = {a: fault.summarize(a, ts, spot) for a, ts in
-         (("curious", trials), ("muvfa-random", groups[lb.key_of(trials[0])._replace(
+         (("curious", trials), ("muvfa-random", groups[res.key_of(trials[0])._replace(
              agent="muvfa-random")]))}
     assert s["curious"].recovery[0.9].steps.tolist() == [300.0] * 5
     assert s["muvfa-random"].recovery[0.9].steps.tolist() == [400.0] * 5

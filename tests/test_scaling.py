@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from curious_bench import leaderboard, scaling, scaling_figures, stats, tasks
 from curious_bench import protocol as proto
+from curious_bench import results, scaling, scaling_figures, stats, tasks
 from curious_bench.cli import main as cli_main
 from curious_bench.core.errors import UserError
 from curious_bench.store import Trial
@@ -176,7 +176,7 @@ def test_scaling_rows_are_the_leaderboards_rows_with_p_columns_and_quartiles():
                  for s in range(5)])
     rows = {r["agent"]: r for r in scaling.result_rows(study, trials)
             if r["series"] == point.series}
-    board = {r.agent: r for r in leaderboard.build_rows(trials, study.baseline)}
+    board = {r.agent: r for r in results.build_rows(trials, study.baseline)}
     cur = rows["curious"]
     assert (cur["final_p_better"], cur["final_p_worse"]) == board["curious"].final_p
     assert (cur["auc_p_better"], cur["auc_p_worse"]) == board["curious"].auc_p
@@ -280,7 +280,7 @@ def test_the_allocation_study_declares_its_primary_measure_and_the_leaderboard_l
     assert study.primary == proto.PrimaryMeasure(("reach",), 0.9, "curious",
                                                  proto.DEFAULT_BASELINE, alpha=0.01)
     assert sum(p.n_modules > 1 for p in study.points) == 4  # alpha 0.0025 per point
-    assert leaderboard.registered_primary(study.name, study.version) is None
+    assert results.registered_primary(study.name, study.version) is None
 
 
 def test_a_study_with_another_agent_runs_its_cells_and_ranks_it_beside_its_own():
