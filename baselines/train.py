@@ -94,12 +94,16 @@ class SensorPerturbation:
         if len(self.offset) != 3:
             raise UserError(f"perturbation offset must have 3 coordinates, got {self.offset}")
 
-    def obs_offset(self, env) -> np.ndarray:
-        names = list(env.config.module_names)
+    def module_index(self, module_names) -> int:
+        """Where `module` is among a task's modules; a one-line error when it is not there."""
+        names = list(module_names)
         if self.module not in names:
             raise UserError(f"perturbation names module {self.module!r}; the task's modules: "
                              f"{', '.join(names)}")
-        return env.sensor_offset(names.index(self.module), self.offset)
+        return names.index(self.module)
+
+    def obs_offset(self, env) -> np.ndarray:
+        return env.sensor_offset(self.module_index(env.config.module_names), self.offset)
 
 
 @struct.dataclass

@@ -26,9 +26,7 @@ from curious_bench import interrupts
 from curious_bench.core.errors import UserError
 from curious_bench.interrupts import Interrupted
 from curious_bench.runtime import enable_compile_cache
-
-DEFAULT_STORE = "results/results.sqlite"
-DEFAULT_WORK_DIR = "results"
+from curious_bench.store import DEFAULT_STORE, DEFAULT_WORK_DIR
 
 
 class CliError(UserError):
@@ -130,8 +128,6 @@ def select_cells(protocol: str, tasks: tuple[str, ...] | None, agents: tuple[str
     if n_seeds is not None:
         seeds = tuple(range(n_seeds))
     seeds = base.seeds if seeds is None else tuple(seeds)
-    if not seeds:
-        raise CliError("zero seeds: a run needs at least one seed")
     return base.cells(tasks, agents, seeds, backend, **budget)  # TrainConfig checks the budget
 
 
@@ -296,7 +292,7 @@ def scaling(study: str = "reduced",
 
     spec = scaling_study.with_agents(scaling_study.get_study(study), agent)  # unknown: one line
     pool.check()
-    out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
+    out_dir = scaling_study.output_dir(spec, out)
     _check_dir_writable(out_dir, "output directory")
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
     if store is not None:  # as `run --store`: its folder is made, or a one-line error

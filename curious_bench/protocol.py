@@ -535,10 +535,7 @@ def validate_cell(cell: CellSpec) -> None:
                          f"modules of {cell.task_id} ({achievable}): every module needs an "
                          "evaluation rollout per epoch")
     if cell.perturbation is not None:
-        names = config.module_names
-        if cell.perturbation.module not in names:
-            raise UserError(f"the perturbation names module {cell.perturbation.module!r}, "
-                            f"which {cell.task_id} does not have ({', '.join(names)})")
+        cell.perturbation.module_index(config.module_names)
         if cell.perturbation.after_epochs >= cell.train.n_epochs:
             raise UserError(f"the perturbation starts after {cell.perturbation.after_epochs} "
                             f"epochs, but the run has only {cell.train.n_epochs}")

@@ -43,7 +43,7 @@ from curious_bench.protocol import (
     list_protocols,
     tier_summary,
 )
-from curious_bench.store import Store, Trial
+from curious_bench.store import DEFAULT_WORK_DIR, Store, Trial
 from curious_bench.tables import csv_text, markdown_table
 
 
@@ -429,14 +429,19 @@ def write_outputs(study: Protocol, store: Store, out_dir: str | pathlib.Path,
     return paths
 
 
+def output_dir(study: Protocol, out: str | None = None) -> pathlib.Path:
+    """Where a study's tables and figures go: `out`, or leaderboard/scaling/<study>/."""
+    return pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / study.study)
+
+
 def main(study: str = "reduced", store: str | None = None, out: str | None = None,
-         work_dir: str = "runs", executor=None, command: str = "",
+         work_dir: str = DEFAULT_WORK_DIR, executor=None, command: str = "",
          agents: tuple[str, ...] = ()) -> list[pathlib.Path]:
     """Run a scaling study (skipping finished cells) on `executor` (default: this process),
     with `agents` beside its own, then write its tables and figures. Defaults: out =
-    leaderboard/scaling/<study>/, store = <out>/records.sqlite."""
+    `output_dir`, store = <out>/records.sqlite."""
     spec = with_agents(get_study(study), agents)
-    out_dir = pathlib.Path(out or pathlib.Path("leaderboard") / "scaling" / spec.study)
+    out_dir = output_dir(spec, out)
     out_dir.mkdir(parents=True, exist_ok=True)
     try:
         with Store(store or out_dir / "records.sqlite") as db:

@@ -79,6 +79,10 @@ OLD_COLUMNS = {"eval_success_mean": "success_mean", "eval_success_json": "succes
               "selector_probs_json": "probs_json"}
 
 
+DEFAULT_STORE = "results/results.sqlite"  # where `curious-bench run` writes, unless told
+DEFAULT_WORK_DIR = "results"  # checkpoints go under <work dir>/checkpoints/<cell id>/
+
+
 class StoreError(UserError):
     """The file is not a curious_bench results store (or cannot be used as one)."""
 

@@ -191,7 +191,7 @@ def test_perturbation_protocol_validates_and_only_it_carries_a_perturbation_in_i
     assert proto.trial_id(plain, 0) != proto.trial_id(cell, 0)
     with pytest.raises(ValueError, match="has only 100"):
         dataclasses.replace(cell, train=dataclasses.replace(cell.train, n_epochs=100))
-    with pytest.raises(ValueError, match="does not have"):
+    with pytest.raises(ValueError, match="perturbation names module .push5.; the task.s modules"):
         dataclasses.replace(cell, perturbation=dataclasses.replace(p.perturbation,
                                                                    module="push5"))
 
