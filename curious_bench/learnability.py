@@ -99,10 +99,9 @@ def _matmul_rate(path: pathlib.Path = PEAK_RECORD) -> str:
 
 
 def _stopped(t: Trial) -> bool:
-    """The trial ended at its budget's `stop_at`: its last two epochs held the level."""
-    stop_at = config(t)["train"].get("stop_at")
+    """The trial ended at its budget's `stop_at`: the level was first held at its last epoch."""
     curve = t.epochs["eval_success_mean"]
-    return stop_at is not None and len(curve) >= 2 and bool(np.all(curve[-2:] >= stop_at))
+    return stats.first_held(curve, config(t)["train"].get("stop_at")) == len(curve) - 1
 
 
 def _mean_curve(trials: list[Trial]) -> tuple[np.ndarray, Trial] | tuple[None, None]:

@@ -38,7 +38,7 @@ from rich.progress import (
 )
 from rich.text import Text
 
-from curious_bench import interrupts
+from curious_bench import interrupts, stats
 from curious_bench.baselines import train
 from curious_bench.core.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
@@ -88,16 +88,14 @@ def failed_epochs(records: dict[str, np.ndarray]) -> tuple[int | None, ...]:
 
 def stopped_epochs(records: dict[str, np.ndarray],
                    stop_at: float | None) -> tuple[int | None, ...]:
-    """Per seed, the epoch (as stored) at which its mean eval success had reached `stop_at` in
-    two epochs in a row, where its trial ends; None if it has not (or there is no `stop_at`).
+    """Per seed, the epoch (as stored) at which its mean eval success had held `stop_at`
+    (`stats.first_held`), where its trial ends; None if it has not (or there is no `stop_at`).
     Per seed, so that a trial's records never depend on the seeds it was vmapped with."""
     if not records:
         return ()
-    reached = np.asarray(records["eval_success_mean"]) >= (np.inf if stop_at is None else stop_at)
-    held = reached[:, 1:] & reached[:, :-1]  # (seeds, epochs - 1): epoch e + 1 and the one before
     epochs = np.asarray(records["epoch"])
-    return tuple(int(epochs[i, 1 + np.argmax(row)]) if row.any() else None
-                 for i, row in enumerate(held))
+    held = [stats.first_held(curve, stop_at) for curve in records["eval_success_mean"]]
+    return tuple(None if i is None else int(epochs[seed, i]) for seed, i in enumerate(held))
 
 
 def _all_ended(records: dict[str, np.ndarray], stop_at: float | None) -> bool:

@@ -179,6 +179,23 @@ def _sample(x, name: str) -> np.ndarray:
     return x
 
 
+# -- the stop rule ---------------------------------------------------------------------------------
+HOLD_EPOCHS = 2  # one evaluation is noisy; a second in a row shows the level held
+
+
+def first_held(curve, level: float | None) -> int | None:
+    """The index of the first epoch at which `curve` (epochs,) has been >= `level` for
+    `HOLD_EPOCHS` epochs in a row, where a budget's `stop_at` ends a seed's trial; None if it
+    never has (or `level` is None)."""
+    if level is None:
+        return None
+    reached = np.asarray(curve, float) >= level
+    held = np.ones(max(reached.size - HOLD_EPOCHS + 1, 0), bool)
+    for lag in range(HOLD_EPOCHS):
+        held &= reached[lag:reached.size - HOLD_EPOCHS + 1 + lag]
+    return int(np.argmax(held)) + HOLD_EPOCHS - 1 if held.any() else None
+
+
 # -- time to competence (right-censored) ---------------------------------------------------------
 COMPETENCE_THRESHOLDS = (0.5, 0.9)
 

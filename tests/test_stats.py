@@ -226,3 +226,9 @@ def test_the_shared_mark_guards_missing_values():
     assert stats.time_mark(stats.Censored(nan, np.zeros(5, bool)), steps) == stats.NOT_TESTABLE
     later = stats.Censored(five * 100 + 1000, np.zeros(5, bool))
     assert stats.time_mark(steps, later) == "▲"  # earlier is better
+
+
+def test_the_stop_rule_needs_the_level_held_two_epochs_in_a_row():
+    assert stats.first_held([0.1, 0.95, 0.9, 1.0], 0.9) == 2
+    assert stats.first_held([0.95, 0.1, 0.95], 0.9) is None  # never twice in a row
+    assert stats.first_held([1.0], 0.9) is None and stats.first_held([1.0, 1.0], None) is None
