@@ -60,6 +60,9 @@ plugins:
             show_source: false
             show_root_heading: true
             members_order: source
+            show_if_no_docstring: true  # dataclass fields: a config's fields are its API
+            show_signature_annotations: true
+            separate_signature: true
           # tasks/ and baselines/ are installed as curious_bench.tasks / .baselines (a
           # package-dir mapping griffe cannot follow): read them from the source folders,
           # as the top-level packages `tasks` and `baselines`.

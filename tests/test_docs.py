@@ -57,3 +57,12 @@ def test_the_home_page_shows_a_result_and_each_scaling_page_its_figure(site):
     for page in ROOT.glob("leaderboard/scaling/*/results.md"):
         built = site / page.relative_to(ROOT).with_suffix("") / "index.html"
         assert '<img' in built.read_text() and "results.png" in built.read_text(), page
+
+
+def test_the_api_reference_names_modules_as_users_import_them_and_shows_fields(site):
+    page = (site / "api" / "index.html").read_text()
+    headings = [html.unescape(re.sub(r"<[^>]+>", "", h)).split()[0]
+                for h in re.findall(r"<h2[^>]*>(.*?)</h2>", page, re.S)]
+    modules = [h for h in headings if "." in h]
+    assert modules and all(h.startswith("curious_bench.") for h in modules), modules
+    assert "n_envs" in page and "buffer_episodes" in page  # TrainConfig's fields
