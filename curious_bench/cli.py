@@ -174,7 +174,7 @@ def run(protocol: str = "allocation",
     from curious_bench import runner, seed_sharding
     from curious_bench.store import Store
 
-    check_at_least(1, chunk_epochs=chunk_epochs, host_devices=host_devices)
+    check_at_least(1, host_devices=host_devices)
     pool.check()
     if host_devices != 1 and pool.executor != "local":
         raise CliError("--host-devices applies to the local executor")
@@ -182,6 +182,7 @@ def run(protocol: str = "allocation",
     cells = select_cells(protocol, task, agent, seeds, n_seeds, given(budget), backend)
     if chunk_epochs is None:
         chunk_epochs = proto.get_protocol(protocol).chunk_epochs
+    runner.check_chunk_epochs(chunk_epochs)  # before the store is made
     executor = pool.build()
     _check_dir_writable(pathlib.Path(work_dir), "work directory")
     _check_dir_writable(pathlib.Path(store).parent, "the store's directory")

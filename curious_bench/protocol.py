@@ -122,6 +122,7 @@ def scaled_window(train: TrainConfig, n_modules: int, self_eval_p: float) -> int
 
 
 DEFAULT_BASELINE = "muvfa-random"  # the agent every mark compares against, unless told
+DEFAULT_CHUNK_EPOCHS = 1  # a protocol's epochs per jitted call unless it says otherwise
 DISTRACTORS, ACHIEVABLE = "distractors", "achievable"
 STUDY_PREFIX = "scaling-"  # a study `reduced` is the protocol `scaling-reduced`
 
@@ -206,7 +207,8 @@ class Protocol:
     agents: tuple[str, ...]
     seeds: tuple[int, ...]
     train: TrainConfig
-    chunk_epochs: int = 1  # epochs per jitted call: checkpoints in between (not in any id)
+    # epochs per jitted call: checkpoints in between (not in any id)
+    chunk_epochs: int = DEFAULT_CHUNK_EPOCHS
     perturbation: SensorPerturbation | None = None  # a sensory fault during the run (finding 5)
     # A scaling study's series (its tasks are their points'), the module whose time to
     # competence its tables plot (one every point has), and the agent its marks compare with.

@@ -42,12 +42,17 @@ from curious_bench import interrupts, stats
 from curious_bench.baselines import train
 from curious_bench.core.errors import UserError
 from curious_bench.executors import Executor, LocalExecutor
-from curious_bench.protocol import CellSpec, cell_id, resolved_config, trial_id
+from curious_bench.protocol import (
+    DEFAULT_CHUNK_EPOCHS,
+    CellSpec,
+    cell_id,
+    resolved_config,
+    trial_id,
+)
 from curious_bench.provenance import device_description, library_versions, peak_memory
 from curious_bench.seed_sharding import SeedProgram
 from curious_bench.store import MODULE_RECORDS, Store, scalars_json, to_json
 
-DEFAULT_CHUNK_EPOCHS = 1
 KEEP_CHECKPOINTS = 2  # while training: the newest, and one to fall back on if it is unreadable
 HISTORY_FILE = "records.npz"  # records of the epochs done so far, next to the checkpoints
 # Records with a column or a status of their own, not copied into metrics_json.
@@ -295,6 +300,12 @@ class _LineProgress:
                            highlight=False, markup=False, soft_wrap=True)
 
 
+def check_chunk_epochs(chunk_epochs: int) -> None:
+    """The one check of a chunk size, wherever it enters (the CLI, `run_cells`, `run_cell`)."""
+    if chunk_epochs < 1:
+        raise UserError(f"chunk_epochs (--chunk-epochs) must be >= 1, got {chunk_epochs}")
+
+
 def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK_EPOCHS,
              show_progress: bool = True, max_devices: int | None = None,
              on_chunk: Callable[[dict, np.ndarray], None] | None = None) -> CellResult:
@@ -303,8 +314,7 @@ def run_cell(cell: CellSpec, work_dir: str, *, chunk_epochs: int = DEFAULT_CHUNK
     is called after every chunk is saved (records so far, leading axes seeds and epochs)."""
     from curious_bench.baselines import checkpoint
 
-    if chunk_epochs < 1:
-        raise UserError(f"chunk_epochs must be >= 1, got {chunk_epochs}")
+    check_chunk_epochs(chunk_epochs)
     env = cell.make_env()
     trainer = train.make_train(env, cell.train, cell.agent, cell.perturbation)
     cid, directory = cell_id(cell), pathlib.Path(work_dir) / "checkpoints" / cell_id(cell)
@@ -435,6 +445,7 @@ def run_cells(cells: Iterable[CellSpec], store: Store, work_dir: str | os.PathLi
               executor: Executor | None = None, *, chunk_epochs: int = DEFAULT_CHUNK_EPOCHS,
               console: Console | None = None) -> list[CellResult]:
     """Run the cells not yet finished in `store` and write each result as it arrives."""
+    check_chunk_epochs(chunk_epochs)
     console = console or Console(stderr=True)
     cells = list(cells)
     todo = pending(cells, store)

@@ -207,7 +207,7 @@ def test_every_budget_override_below_one_is_one_line_and_creates_nothing(capsys,
     # flags by the CLI (it names the flag).
     store = ["--store", str(tmp_path / "r.sqlite"), "--work-dir", str(tmp_path / "w")]
     field = flag.removeprefix("--").replace("-", "_")
-    name = flag if flag in ("--chunk-epochs", "--host-devices") else field
+    name = {"--chunk-epochs": "--chunk-epochs)", "--host-devices": flag}.get(flag, field)
     _one_line_error(capsys, ["run", "--protocol", "smoke", flag, value, *store],
                     f"{name} must be >= 1, got {value}")
     assert not (tmp_path / "r.sqlite").exists() and not (tmp_path / "w").exists()
