@@ -18,6 +18,7 @@ nav:
       - "quick leaderboard": leaderboard/quick/leaderboard.md
       - "allocation v2 leaderboard": leaderboard/allocation-v2/leaderboard.md
       - "allocation v1 leaderboard": leaderboard/allocation/leaderboard.md
+      - "Perturbation (finding 5)": perturbation.md
       - "develop leaderboard": leaderboard/develop/leaderboard.md
       - "Scaling study (reduced): results": leaderboard/scaling/reduced/results.md
       - "Scaling study (reduced): cost": leaderboard/scaling/reduced/cost.md
