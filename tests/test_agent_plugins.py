@@ -6,6 +6,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 PLUGIN = textwrap.dedent('''
     import dataclasses
     from curious_bench.baselines import agents
@@ -90,6 +92,7 @@ def test_importing_the_package_loads_no_plugins(tmp_path):
     assert out.stdout.strip() == "inverse-competence"
 
 
+@pytest.mark.slow
 def test_the_example_plugin_runs_and_joins_the_leaderboard(tmp_path):
     """examples/my_agents.py, as the docs tell a user to run it: listed, trained on the smoke
     protocol, ranked against the baseline."""

@@ -328,6 +328,7 @@ def _window_means(x, starts, width=4):
     return np.array([x[s, t:t + width].mean() for s, t in enumerate(starts)])
 
 
+@pytest.mark.slow
 def test_curious_ignores_the_distractor_and_reach_lp_rises():
     """A short CURIOUS run (8 seeds; the window scaled to the budget, l = 10). Exactly, on any
     CPU: the distractor's LP is 0 throughout and its probability eps/N whenever any LP is
@@ -364,6 +365,7 @@ def test_flat_layout_refuses_interest_replay():
     dataclasses.replace(agents.get("curious"), name="modular-interest")  # modular: fine
 
 
+@pytest.mark.slow
 def test_sensor_perturbation_takes_effect_at_its_epoch_and_lp_reacts():
     """Finding 5 on the stand-in (8 seeds): after 14 epochs, when Reach is learned, the agent
     perceives its own position 14 cm off. Exactly: everything before is bitwise the

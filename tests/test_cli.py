@@ -59,6 +59,7 @@ def smoke_run(tmp_path_factory, cli_child):
     return dict(store=store, work=work, root=root, before=before)
 
 
+@pytest.mark.slow
 def test_kill_and_rerun_loses_nothing_and_duplicates_nothing(smoke_run):
     after = _finished(smoke_run["store"])
     # Every trial finished before the kill is still there, untouched (skipped, not rerun).
@@ -79,6 +80,7 @@ def test_kill_and_rerun_loses_nothing_and_duplicates_nothing(smoke_run):
     assert _finished(smoke_run["store"]) == after
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["INT", "TERM"])
 def test_a_signal_stops_the_run_with_one_line_and_a_rerun_finishes_it(tmp_path, cli_child,
                                                                       name):

@@ -3,7 +3,9 @@ few CPU minutes (the session's `reach_run`: 12 000 env steps and 2 400 updates p
 vmapped seeds, through the runner)."""
 
 import numpy as np
+import pytest
 
+pytestmark = pytest.mark.slow  # minutes of compile and training: `-m "not slow"` skips it
 
 def test_reach_is_learned_on_the_mjx_task(reach_run):
     _, _, result = reach_run

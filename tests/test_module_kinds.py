@@ -50,6 +50,7 @@ def test_a_kind_code_or_prefix_cannot_be_taken_twice(push_away):
         mod.KindSpec(92, "bad", "table", (0.4, 0.5))
 
 
+@pytest.mark.slow
 def test_a_toy_kind_added_through_the_table_alone_runs(push_away):
     config = standin.StandinConfig(modules=(mod.Module(mod.Kind.REACH), push_away),
                                    episode_length=10)

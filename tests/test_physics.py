@@ -43,6 +43,7 @@ def test_the_c_backend_conforms(paper_env):
     contract.check(env, n_steps=env.config.episode_length)
 
 
+@pytest.mark.slow
 def test_the_backends_agree_until_contact():
     """Same reset states, same actions: the observations agree to float32 rounding for the
     first two control steps in every env (contact chaos parts them later, env by env: the

@@ -22,6 +22,8 @@ from curious_bench.store import Store
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 
+pytestmark = pytest.mark.slow  # minutes of compile and training: `-m "not slow"` skips it
+
 def _raise_first_time(marker: str, error: type[Exception], message: str) -> str:
     """Raises `error` on the first call for `marker` (leaving the file behind), returns on
     later ones."""

@@ -17,6 +17,7 @@ def _decode_gif(path):
         return [np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(im)]
 
 
+@pytest.mark.slow
 def test_record_scripted_episode(paper_env, tmp_path):
     path = tmp_path / "pickplace.gif"
     policy = functools.partial(scripted.scripted_action, paper_env)

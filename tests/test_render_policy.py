@@ -22,6 +22,7 @@ def _final_success(env, policy, seeds):
                   ["success"][-1]) for s in seeds]
 
 
+@pytest.mark.slow
 def test_the_restored_policy_is_the_trained_one(reach_run):
     store, work, result = reach_run
     env, policy = render_policy.trial_policy(store, work, result.trial_ids[1])

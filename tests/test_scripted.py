@@ -10,6 +10,8 @@ from curious_bench import tasks
 from curious_bench.tasks import scripted
 from curious_bench.tasks.modules import Kind
 
+pytestmark = pytest.mark.slow  # minutes of compile and training: `-m "not slow"` skips it
+
 EPISODES = 32
 
 

@@ -9,6 +9,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from curious_bench import seed_sharding
 
 SCRIPT = textwrap.dedent("""
@@ -35,6 +37,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_seeds_spread_over_two_devices_train_bitwise_like_one_device(tmp_path):
     env = dict(os.environ, XLA_FLAGS=f"{seed_sharding.DEVICE_FLAG}=2")
     out = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path)], env=env,

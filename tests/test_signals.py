@@ -10,6 +10,8 @@ import pytest
 
 from curious_bench import cli
 
+pytestmark = pytest.mark.slow  # minutes of compile and training: `-m "not slow"` skips it
+
 # A tiny Fetch cell: the smoke budget on Reach alone, 2 seeds, 2 epochs.
 ARGV = ["run", "--protocol", "smoke", "--task", "ModularFetch-1A-v2", "--agent", "muvfa-random",
         "--n-epochs", "2"]

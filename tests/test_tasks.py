@@ -131,6 +131,7 @@ COMPILED = ["ModularFetch-1A-v2", "ModularFetch-10A-v2", "ModularFetch-4M12D-v2"
             "ModularFetch-4M-v1"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task_id", COMPILED)
 def test_reset_and_step_jit_once_and_stay_finite(task_id):
     env = tasks.make(task_id)
@@ -212,6 +213,7 @@ def random_rollout(paper_env):
     return jax.device_get(jax.jit(rollout)(jax.random.PRNGKey(0)))
 
 
+@pytest.mark.slow
 def test_no_nan_over_ten_thousand_random_steps(random_rollout):
     obs = random_rollout[0]
     assert obs.shape[0] * obs.shape[1] >= 10_000
@@ -241,6 +243,7 @@ def test_distractors_walk_out_of_reach_and_apart(random_rollout):
     assert pair[..., off_diagonal].min() >= 0.05 - 1e-6
 
 
+@pytest.mark.slow
 def test_cubes_start_apart_and_in_range(paper_env):
     states = jax.jit(jax.vmap(paper_env.reset))(jax.random.split(jax.random.PRNGKey(3), 256))
     a0, a1 = paper_env._cube_qpos
