@@ -17,12 +17,12 @@ import sys
 from typing import Literal
 
 from curious_bench.core.errors import UserError
-from curious_bench.core.identity import added_field, in_identity
+from curious_bench.core.identity import added_field, in_identity, type_name
 from curious_bench.core.registry import Registry
 
 from . import learners
 from . import selectors as sel
-from .ddpg import DDPG, DDPGConfig
+from .ddpg import DDPG, ActorCriticConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,7 +33,8 @@ class Agent:
     self_eval_p: float = 0.0  # share of rollouts that are noise-free self-evaluations
     interest_replay: bool = False  # split minibatches over per-module "moved" buffers
     goal_layout: Literal["modular", "flat"] = "modular"
-    ddpg: DDPGConfig = DDPGConfig()  # the actor-critic hyperparameters, whatever the learner
+    # The actor-critic hyperparameters, whatever the learner.
+    ddpg: ActorCriticConfig = ActorCriticConfig()
     learner: learners.LearnerConfig = added_field(DDPG())  # DDPG, TD3 (`td3.py`), ...
 
     def __post_init__(self):
@@ -56,7 +57,7 @@ class Agent:
                if in_identity(self, f)}
         out = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
                for k, v in out.items()}
-        out["selector"] = {"kind": type(self.selector).__name__, **out["selector"]}
+        out["selector"] = {"kind": type_name(self.selector), **out["selector"]}
         if "learner" in out:
             out["learner"] = learners.to_dict(self.learner)
         return out

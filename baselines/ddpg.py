@@ -16,13 +16,15 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from curious_bench.core.identity import named
+
 from . import goal_layouts, learners
 from . import networks as nets
 from .replay import Transitions
 
 
 @dataclasses.dataclass(frozen=True)
-class DDPGConfig:
+class ActorCriticConfig:
     """The actor-critic hyperparameters of an agent, shared by its learner (DDPG or TD3)."""
 
     gamma: float = 0.98  # 1 - 1/T at T = 50
@@ -58,17 +60,18 @@ class Learner:
     action_size: int = struct.field(pytree_node=False, default=4)
 
 
-def _networks(config: DDPGConfig, action_size: int):
+def _networks(config: ActorCriticConfig, action_size: int):
     hidden = tuple(config.hidden)
     return nets.Actor(action_size, hidden), nets.Critic(hidden)
 
 
-def _optimisers(config: DDPGConfig):
+def _optimisers(config: ActorCriticConfig):
     return optax.adam(config.actor_lr), optax.adam(config.critic_lr)
 
 
 def init(key: jax.Array, obs_size: int, num_modules: int, action_size: int,
-         config: DDPGConfig, layout: goal_layouts.GoalLayout = goal_layouts.MODULAR) -> Learner:
+         config: ActorCriticConfig,
+         layout: goal_layouts.GoalLayout = goal_layouts.MODULAR) -> Learner:
     actor_net, critic_net = _networks(config, action_size)
     actor_opt, critic_opt = _optimisers(config)
     x = jnp.zeros((1, layout.input_size(obs_size, num_modules)))
@@ -79,13 +82,13 @@ def init(key: jax.Array, obs_size: int, num_modules: int, action_size: int,
                    nets.input_norm_init(obs_size, num_modules), layout, action_size)
 
 
-def policy(learner: Learner, config: DDPGConfig, obs, module, goal) -> jax.Array:
+def policy(learner: Learner, config: ActorCriticConfig, obs, module, goal) -> jax.Array:
     """Noise-free actions of the main actor (evaluation mode)."""
     actor_net, _ = _networks(config, learner.action_size)
     return actor_net.apply(learner.actor, learner.layout.features(learner.norm, obs, module, goal))
 
 
-def explore(key: jax.Array, action: jax.Array, config: DDPGConfig) -> jax.Array:
+def explore(key: jax.Array, action: jax.Array, config: ActorCriticConfig) -> jax.Array:
     """Baselines' exploration: a + σ·N(0,1), clipped; w.p. random_eps a uniform action instead."""
     noise_key, coin_key, uniform_key = jax.random.split(key, 3)
     noisy = jnp.clip(action + config.noise_sigma * jax.random.normal(noise_key, action.shape),
@@ -97,7 +100,7 @@ def explore(key: jax.Array, action: jax.Array, config: DDPGConfig) -> jax.Array:
 
 # ---- losses --------------------------------------------------------------------------------
 
-def critic_target(learner: Learner, config: DDPGConfig, batch: Transitions) -> jax.Array:
+def critic_target(learner: Learner, config: ActorCriticConfig, batch: Transitions) -> jax.Array:
     """r + γ Q'(s', π'(s')), clipped to [-1/(1-γ), 0]; always bootstraps (truncation only)."""
     actor_net, critic_net = _networks(config, batch.action.shape[-1])
     x_next = learner.layout.features(learner.norm, batch.next_obs, batch.module, batch.next_goal)
@@ -107,14 +110,14 @@ def critic_target(learner: Learner, config: DDPGConfig, batch: Transitions) -> j
     return jax.lax.stop_gradient(jnp.clip(target, -config.clip_return, 0.0))
 
 
-def critic_loss(critic_params, learner: Learner, config: DDPGConfig, batch: Transitions):
+def critic_loss(critic_params, learner: Learner, config: ActorCriticConfig, batch: Transitions):
     _, critic_net = _networks(config, batch.action.shape[-1])
     x = learner.layout.features(learner.norm, batch.obs, batch.module, batch.goal)
     q = critic_net.apply(critic_params, x, batch.action)
     return jnp.mean((critic_target(learner, config, batch) - q) ** 2), q
 
 
-def actor_loss(actor_params, learner: Learner, config: DDPGConfig, batch: Transitions):
+def actor_loss(actor_params, learner: Learner, config: ActorCriticConfig, batch: Transitions):
     """-Q(s, π(s)) + action_l2 · mean(π(s)²), through the main critic."""
     actor_net, critic_net = _networks(config, batch.action.shape[-1])
     x = learner.layout.features(learner.norm, batch.obs, batch.module, batch.goal)
@@ -125,7 +128,7 @@ def actor_loss(actor_params, learner: Learner, config: DDPGConfig, batch: Transi
 
 # ---- updates -------------------------------------------------------------------------------
 
-def update(learner: Learner, config: DDPGConfig, batch: Transitions) -> tuple[Learner, dict]:
+def update(learner: Learner, config: ActorCriticConfig, batch: Transitions) -> tuple[Learner, dict]:
     """One Adam step on critic and actor, both gradients taken at the current parameters
     (as Baselines does)."""
     (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(
@@ -140,7 +143,7 @@ def update(learner: Learner, config: DDPGConfig, batch: Transitions) -> tuple[Le
     return learner, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 
 
-def polyak_update(learner: Learner, config: DDPGConfig) -> Learner:
+def polyak_update(learner: Learner, config: ActorCriticConfig) -> Learner:
     """Targets track the main networks slowly; called once per cycle."""
     def mix(target, main):
         return config.polyak * target + (1.0 - config.polyak) * main
@@ -150,12 +153,13 @@ def polyak_update(learner: Learner, config: DDPGConfig) -> Learner:
 
 # ---- the learner seam --------------------------------------------------------------------------
 
+@named("DDPG")
 @dataclasses.dataclass(frozen=True)
 class DDPG:
     """DDPG as a learner (`learners.LearnerOps`): one critic, both gradients at the current
     parameters every update, Polyak targets once per cycle (Baselines HER)."""
 
-    def build(self, hp: DDPGConfig) -> learners.LearnerOps:
+    def build(self, hp: ActorCriticConfig) -> learners.LearnerOps:
         return learners.LearnerOps(
             init=lambda key, obs_size, num_modules, action_size, layout: init(
                 key, obs_size, num_modules, action_size, hp, layout),
@@ -165,7 +169,7 @@ class DDPG:
             end_cycle=lambda learner: polyak_update(learner, hp))
 
 
-def compiled_update(env, batch: int, config: DDPGConfig):
+def compiled_update(env, batch: int, config: ActorCriticConfig):
     """(compiled `update`, learner, minibatch, XLA's FLOP count of one update) at `batch` rows
     of random transitions on `env`'s shapes with `config`'s networks (M-UVFA layout): what an
     update costs, for the learner-peak benchmark and the learnability table."""
@@ -188,7 +192,7 @@ def compiled_update(env, batch: int, config: DDPGConfig):
     return compiled, learner, minibatch, float(analysis.get("flops", float("nan")))
 
 
-def flops_per_sample_update(env, config: DDPGConfig, batch: int) -> float:
+def flops_per_sample_update(env, config: ActorCriticConfig, batch: int) -> float:
     """XLA's FLOP count of one compiled update at `batch` rows, over the batch."""
     return compiled_update(env, batch, config)[3] / batch
 

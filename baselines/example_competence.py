@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 
 from curious_bench.core.errors import UserError
+from curious_bench.core.identity import named
 
 from . import agents
 from . import selectors as sel
@@ -30,6 +31,7 @@ def inverse_competence(window: int = sel.WINDOW, eps: float = sel.EPSILON) -> se
     return sel.score_mixture(window, gap_weight=1.0, eps=eps)
 
 
+@named("InverseCompetence")
 @dataclasses.dataclass(frozen=True)
 class InverseCompetence:
     """Selector config: hashable and JSON-able, so it is part of a trial's identity."""

@@ -2,7 +2,8 @@
 
 An agent names its learner with a frozen, hashable config that has `build(hp) -> LearnerOps`
 (as selectors have `build()`); `hp` is the agent's shared actor-critic hyperparameters
-(`ddpg.DDPGConfig`: gamma, Polyak, learning rates, action L2, exploration noise, hidden sizes).
+(`ddpg.ActorCriticConfig`: gamma, Polyak, learning rates, action L2, exploration noise, hidden
+sizes).
 The training loop (`train.py`), evaluation, `curious-bench render` and any other caller act and
 learn only through these functions, so a new learner is one file (see `td3.py`, the worked
 example) and one `dataclasses.replace(agent, learner=...)`.
@@ -18,6 +19,8 @@ from typing import Any, Callable, Protocol
 
 import jax
 import jax.numpy as jnp
+
+from curious_bench.core.identity import type_name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,4 +67,4 @@ class LearnerConfig(Protocol):
 
 def to_dict(config: LearnerConfig) -> dict:
     """JSON-ready, with the learner's kind spelled out."""
-    return {"kind": type(config).__name__, **dataclasses.asdict(config)}
+    return {"kind": type_name(config), **dataclasses.asdict(config)}

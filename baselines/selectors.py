@@ -33,6 +33,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from curious_bench.core.errors import UserError
+from curious_bench.core.identity import named
 
 WINDOW = 300  # l: competence window (the queue holds 2l results)
 EPSILON = 0.4  # share of uniform selection mixed into p_LP
@@ -192,6 +193,7 @@ def _check_window_eps(window: int, eps: float | None = None):
         raise UserError(f"selector eps must be in [0, 1], got {eps}")
 
 
+@named("Uniform")
 @dataclasses.dataclass(frozen=True)
 class Uniform:
     """Selector config (hashable, JSON-able); `build()` gives the pure functions."""
@@ -204,6 +206,7 @@ class Uniform:
         return uniform(self.window)
 
 
+@named("LearningProgress")
 @dataclasses.dataclass(frozen=True)
 class LearningProgress:
     """CURIOUS's learning-progress selector: window l, queue 2l, eps-uniform mixture."""

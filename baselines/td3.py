@@ -6,7 +6,7 @@ What changes against DDPG (`ddpg.py`), and nothing else:
   target smoothing    the target action is pi'(s') + clip(sigma~ N(0, 1), -c, c), clipped to
                       the action range
   delayed actor       the actor takes an Adam step every `policy_delay`-th update only
-The rest is the agent's shared hyperparameters (`ddpg.DDPGConfig`: gamma, learning rates, the
+The rest is the agent's shared hyperparameters (`ddpg.ActorCriticConfig`: gamma, learning rates, the
 action L2 term, exploration, hidden sizes) and the cycle structure of Baselines HER: the target
 networks track the main ones by Polyak averaging once per cycle (`end_cycle`), and the target
 is clipped to the return range [-1/(1-gamma), 0] as DDPG's is.
@@ -26,6 +26,7 @@ import optax
 from flax import struct
 
 from curious_bench.core.errors import UserError
+from curious_bench.core.identity import named
 
 from . import agents, ddpg, goal_layouts, learners
 from . import networks as nets
@@ -34,6 +35,7 @@ from .replay import Transitions
 N_CRITICS = 2
 
 
+@named("TD3")
 @dataclasses.dataclass(frozen=True)
 class TD3:
     """TD3's own hyperparameters (the paper's defaults, in units of the action range)."""
@@ -47,7 +49,7 @@ class TD3:
             raise UserError(f"TD3 needs policy_delay >= 1 and target_noise, noise_clip >= 0, "
                             f"got {self}")
 
-    def build(self, hp: ddpg.DDPGConfig) -> learners.LearnerOps:
+    def build(self, hp: ddpg.ActorCriticConfig) -> learners.LearnerOps:
         return learners.LearnerOps(
             init=lambda key, obs_size, num_modules, action_size, layout: init(
                 key, obs_size, num_modules, action_size, hp, layout),
@@ -72,7 +74,7 @@ class TD3State:
     action_size: int = struct.field(pytree_node=False, default=4)
 
 
-def init(key, obs_size: int, num_modules: int, action_size: int, hp: ddpg.DDPGConfig,
+def init(key, obs_size: int, num_modules: int, action_size: int, hp: ddpg.ActorCriticConfig,
          layout: goal_layouts.GoalLayout = goal_layouts.MODULAR) -> TD3State:
     actor_net, critic_net = ddpg._networks(hp, action_size)
     actor_tx, critic_tx = ddpg._optimisers(hp)
@@ -86,13 +88,13 @@ def init(key, obs_size: int, num_modules: int, action_size: int, hp: ddpg.DDPGCo
                     layout, action_size)
 
 
-def q_values(critic_params, hp: ddpg.DDPGConfig, x, action) -> jax.Array:
+def q_values(critic_params, hp: ddpg.ActorCriticConfig, x, action) -> jax.Array:
     """(N_CRITICS, B): every critic's Q(x, action)."""
     _, critic_net = ddpg._networks(hp, action.shape[-1])
     return jax.vmap(lambda p: critic_net.apply(p, x, action))(critic_params)
 
 
-def smoothed_target_action(state: TD3State, hp: ddpg.DDPGConfig, td3: TD3, x_next, key):
+def smoothed_target_action(state: TD3State, hp: ddpg.ActorCriticConfig, td3: TD3, x_next, key):
     """pi'(s') + clip(sigma~ N(0, 1), -c, c), clipped to [-1, 1]."""
     actor_net, _ = ddpg._networks(hp, state.action_size)
     action = actor_net.apply(state.target_actor, x_next)
@@ -101,7 +103,7 @@ def smoothed_target_action(state: TD3State, hp: ddpg.DDPGConfig, td3: TD3, x_nex
     return jnp.clip(action + noise, -1.0, 1.0)
 
 
-def critic_target(state: TD3State, hp: ddpg.DDPGConfig, td3: TD3, batch: Transitions, key):
+def critic_target(state: TD3State, hp: ddpg.ActorCriticConfig, td3: TD3, batch: Transitions, key):
     """r + gamma min_i Q'_i(s', a~'), clipped to [-1/(1-gamma), 0] (truncation only)."""
     x_next = state.layout.features(state.norm, batch.next_obs, batch.module, batch.next_goal)
     action = smoothed_target_action(state, hp, td3, x_next, key)
@@ -118,7 +120,7 @@ def critic_loss(critic_params, state: TD3State, hp, td3: TD3, batch: Transitions
     return jnp.sum(jnp.mean((target[None] - q) ** 2, axis=1)), q
 
 
-def actor_loss(actor_params, state: TD3State, hp: ddpg.DDPGConfig, batch: Transitions):
+def actor_loss(actor_params, state: TD3State, hp: ddpg.ActorCriticConfig, batch: Transitions):
     """-Q_1(s, pi(s)) + action_l2 mean(pi(s)^2): through the first critic only, as TD3."""
     actor_net, _ = ddpg._networks(hp, state.action_size)
     x = state.layout.features(state.norm, batch.obs, batch.module, batch.goal)
@@ -127,7 +129,7 @@ def actor_loss(actor_params, state: TD3State, hp: ddpg.DDPGConfig, batch: Transi
     return -jnp.mean(q1) + hp.action_l2 * jnp.mean(action ** 2)
 
 
-def update(state: TD3State, hp: ddpg.DDPGConfig, td3: TD3, batch: Transitions, key):
+def update(state: TD3State, hp: ddpg.ActorCriticConfig, td3: TD3, batch: Transitions, key):
     """One critic step; one actor step when this is a policy_delay-th update (both gradients
     at the current parameters). The smoothing noise comes from the update's own key."""
     noise_key = jax.random.fold_in(key, 1)  # not the key the minibatch was sampled with

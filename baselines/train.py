@@ -28,7 +28,7 @@ import numpy as np
 from flax import struct
 
 from curious_bench.core.errors import UserError
-from curious_bench.core.identity import added_field
+from curious_bench.core.identity import added_field, named
 
 from . import agents, goal_layouts, learners, replay
 from . import selectors as sel
@@ -39,6 +39,7 @@ def _budget(default: int, help: str):
     return dataclasses.field(default=default, metadata={"help": help})
 
 
+@named("TrainConfig")
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """A training budget. Validated here, the one place: a bad value raises `UserError`
@@ -75,6 +76,7 @@ class TrainConfig:
                             f"cycle's n_envs ({self.n_envs}) episodes")
 
 
+@named("SensorPerturbation")
 @dataclasses.dataclass(frozen=True)
 class SensorPerturbation:
     """A sensory failure (SPEC §4 finding 5; the original perturbed one module's outcome

@@ -87,7 +87,7 @@ def matmul_peak(shapes, batch: int, repeats: int) -> dict:
 
 
 def learner_update(env, batch: int, repeats: int) -> dict:
-    hp = ddpg.DDPGConfig()
+    hp = ddpg.ActorCriticConfig()
     compiled, learner, minibatch, flops = ddpg.compiled_update(env, batch, hp)
     seconds = timed(compiled, learner, minibatch, repeats=repeats)
     shapes = layer_shapes(goal_layouts.MODULAR.input_size(env.observation_size,
@@ -123,7 +123,7 @@ def run(args: Args) -> dict:
     env = tasks.make(args.task)
     shapes = layer_shapes(goal_layouts.MODULAR.input_size(env.observation_size,
                                                           env.num_modules),
-                          env.action_size, ddpg.DDPGConfig().hidden)
+                          env.action_size, ddpg.ActorCriticConfig().hidden)
     record = {"command": "python benchmarks/learner_peak.py",
               "args": args_record(args),
               "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

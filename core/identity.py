@@ -8,7 +8,8 @@ field holds that value it is left out of the resolved config (earlier trials kee
 and with any other value it is in (a different trial). The legacy value is stored apart from
 the default, so changing the default later cannot make new trials take old trials' ids.
 Removing or renaming a field needs `IDENTITY_VERSION` bumped (the golden ids in
-tests/test_protocol.py pin both).
+tests/test_protocol.py pin both). A class's name in an identity is data too (`named`), so a class
+can be renamed or moved freely.
 """
 
 from __future__ import annotations
@@ -18,6 +19,24 @@ from typing import Any
 
 IDENTITY_VERSION = 1
 _ADDED = "curious_bench.added_field"
+_NAME = "__identity_name__"
+
+
+def named(name: str):
+    """Class decorator: `name` is the class's name in trial identities, whatever the class is
+    called or wherever it lives, so renaming or moving it moves no id. Every config class in a
+    shipped trial's resolved config declares one."""
+    def declare(cls):
+        setattr(cls, _NAME, name)
+        return cls
+    return declare
+
+
+def type_name(obj: Any) -> str:
+    """The name of `obj`'s class in trial identities: its own `named` declaration (a
+    subclass's is not its parent's: it is another config), else its class name (a plug-in's
+    config that declares none)."""
+    return type(obj).__dict__.get(_NAME, type(obj).__name__)
 
 
 def added_field(default: Any, *, legacy: Any = None, **metadata: Any) -> Any:
@@ -38,4 +57,4 @@ def identity_repr(obj: Any) -> str:
     out (records written by older code hold such reprs)."""
     fields = ", ".join(f"{f.name}={getattr(obj, f.name)!r}" for f in dataclasses.fields(obj)
                        if f.repr and in_identity(obj, f))
-    return f"{type(obj).__name__}({fields})"
+    return f"{type_name(obj)}({fields})"

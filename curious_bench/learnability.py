@@ -75,7 +75,7 @@ def flops(t: Trial) -> float:
     c = config(t)
     if c.get("legacy", {}).get("flops_per_sample_update") is not None:
         return c["legacy"]["flops_per_sample_update"]
-    hp = dataclasses.replace(agents.DDPGConfig(), hidden=tuple(_hidden(c)))
+    hp = dataclasses.replace(agents.ActorCriticConfig(), hidden=tuple(_hidden(c)))
     env = tasks.make(t.meta["task"].split("+")[0])
     return ddpg.flops_per_sample_update(env, hp, c["train"]["batch_size"])
 

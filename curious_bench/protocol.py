@@ -554,7 +554,7 @@ def jsonable(x: Any) -> Any:
     """A config (dataclasses, enums, tuples, numpy values) as JSON-ready data, each dataclass
     with its type's name and only the fields in its identity (`core.identity`)."""
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return {"_type": type(x).__name__,
+        return {"_type": identity.type_name(x),
                 **{f.name: jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)
                    if identity.in_identity(x, f)}}
     if isinstance(x, enum.Enum):

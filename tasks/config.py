@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from curious_bench.core.identity import added_field
+from curious_bench.core.identity import added_field, named
 
 from . import modules as mod
 from . import physics, scene
@@ -13,6 +13,7 @@ MAX_CUBES = 3
 MAX_DISTRACTORS = 24  # slots on the distractor lattice (see distractors.py)
 
 
+@named("TaskConfig")
 @dataclasses.dataclass(frozen=True)
 class TaskConfig:
     """One task variant: its cubes in reach, distractor cubes, modules, episode length,

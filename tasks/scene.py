@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from curious_bench.core.identity import named
+
 TABLE_TOP_Z = 0.4
 CUBE_HALF = 0.025
 CUBE_REST_Z = TABLE_TOP_Z + CUBE_HALF
@@ -30,6 +32,7 @@ GRIPPER_XY_RANGE = 0.25  # reach of the gripper around its start, metres
 GRIPPER_Z_MAX = TABLE_TOP_Z + 0.5
 
 
+@named("PhysicsSettings")
 @dataclasses.dataclass(frozen=True)
 class PhysicsSettings:
     """Simulation settings. The defaults are the task ids' current version (`-v2`), the coarsest

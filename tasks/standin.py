@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from brax.envs.base import State
 
+from curious_bench.core.identity import named
 from curious_bench.tasks import base, contract, distractors, scene
 from curious_bench.tasks import modules as mod
 
@@ -35,6 +36,7 @@ DEFAULT_MODULES = (mod.Module(mod.Kind.REACH), mod.Module(mod.Kind.PUSH, 0),
                    mod.Module(mod.Kind.DISTRACT, 0))
 
 
+@named("StandinConfig")
 @dataclasses.dataclass(frozen=True)
 class StandinConfig:
     modules: tuple[mod.Module, ...] = DEFAULT_MODULES

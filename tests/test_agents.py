@@ -17,7 +17,7 @@ from curious_bench.baselines import selectors as sel
 from curious_bench.baselines import train as tr
 from curious_bench.tasks import standin
 
-SMALL = ddpg.DDPGConfig(hidden=(16, 16))  # end-to-end plumbing tests need no real learning
+SMALL = ddpg.ActorCriticConfig(hidden=(16, 16))  # end-to-end plumbing tests need no real learning
 SMALL_OPS = ddpg.DDPG().build(SMALL)
 
 

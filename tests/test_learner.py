@@ -134,7 +134,7 @@ def _probe_learner(config, obs_size=3, num_modules=2):
 
 
 def test_critic_target_bootstraps_and_clips():
-    config = ddpg.DDPGConfig(hidden=PROBE_HIDDEN)
+    config = ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN)
     learner = _probe_learner(config)
     batch = _probe_batch(reward=-1.0)
     for q_next, expected in [(-10.0, -1.0 - 0.98 * 10.0),  # inside the range: r + γ Q'
@@ -153,7 +153,7 @@ def _updates(config, batch, n):
 
 def test_critic_fits_one_step_target():
     # With Q' ≡ -2 frozen, Q(s, a) -> -1 + 0.98 * -2 everywhere (Adam 1e-3 as the spec).
-    config = ddpg.DDPGConfig(hidden=PROBE_HIDDEN, actor_lr=0.0)
+    config = ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN, actor_lr=0.0)
     learner = _probe_learner(config)
     learner = learner.replace(target_critic=_constant_critic(learner.critic, -2.0))
     batch = _probe_batch(reward=-1.0)
@@ -166,7 +166,7 @@ def test_critic_value_iteration_reaches_fixed_point():
     # Hard target copies (polyak 0), γ = 0.5, constant reward -1: Q -> -1/(1-γ) = -2. The
     # frozen actor's own actions and s' = s make the bootstrap point a training point, so no
     # extrapolation (or the actor's overestimation) shifts the fixed point.
-    config = ddpg.DDPGConfig(hidden=PROBE_HIDDEN, gamma=0.5, polyak=0.0, actor_lr=0.0,
+    config = ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN, gamma=0.5, polyak=0.0, actor_lr=0.0,
                              critic_lr=3e-3)
     learner = _probe_learner(config)
     batch = _probe_batch(reward=-1.0)
@@ -182,7 +182,7 @@ def test_critic_value_iteration_reaches_fixed_point():
 
 def test_actor_moves_to_argmax_of_probe_critic():
     # With Q = w·a and loss -Q + l2·mean(a²), the optimum is a* = A·w / (2·l2) (A = 4 dims).
-    config = ddpg.DDPGConfig(hidden=PROBE_HIDDEN, critic_lr=0.0, actor_lr=1e-2)
+    config = ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN, critic_lr=0.0, actor_lr=1e-2)
     learner = _probe_learner(config)
     w = jnp.array([0.2, -0.4, 0.1, 0.0])
     learner = learner.replace(critic=_linear_critic(learner.critic, w))
@@ -197,7 +197,7 @@ def test_actor_moves_to_argmax_of_probe_critic():
 
 
 def test_polyak_mixes_targets():
-    config = ddpg.DDPGConfig(hidden=PROBE_HIDDEN)
+    config = ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN)
     learner = _probe_learner(config)
     learner = learner.replace(actor=jax.tree.map(jnp.ones_like, learner.actor),
                               target_actor=jax.tree.map(jnp.zeros_like, learner.actor))
@@ -211,7 +211,7 @@ def test_polyak_mixes_targets():
 
 
 def test_exploration_noise_and_random_share():
-    config = ddpg.DDPGConfig()
+    config = ddpg.ActorCriticConfig()
     action = jnp.zeros((40_000, 4))
     noisy = ddpg.explore(jax.random.key(0), action, config)
     assert float(jnp.abs(noisy).max()) <= 1.0
@@ -302,7 +302,7 @@ def test_her_relabelled_share_and_rewards():
 
 
 def test_her_rewards_match_compute_reward_on_real_rollouts(env):
-    probe = ddpg.DDPGConfig(hidden=PROBE_HIDDEN)
+    probe = ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN)
     learner = _probe_learner(probe, env.observation_size, env.num_modules)
     modules = jnp.arange(16) % env.num_modules
     horizon = env.config.episode_length
@@ -419,7 +419,8 @@ def test_eval_modules_cover_achievable_evenly(env):
 
 def test_evaluate_reports_achievable_modules_only(env):
     config = tr.TrainConfig(n_eval=6)
-    agent = agents.Agent("probe", "probe-sized networks", ddpg=ddpg.DDPGConfig(hidden=PROBE_HIDDEN))
+    agent = agents.Agent("probe", "probe-sized networks",
+                         ddpg=ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN))
     learner = _probe_learner(agent.ddpg, env.observation_size, env.num_modules)
     ops = agent.learner_ops()
     records = jax.jit(lambda k: tr.evaluate(env, learner, config, ops, k))(jax.random.key(0))

@@ -285,6 +285,51 @@ def test_trial_ids_are_golden(key):
     assert proto.trial_id(cell, seed) == GOLDEN_IDS[key]
 
 
+def test_renaming_a_config_class_moves_no_trial_id(monkeypatch):
+    """Class names in an identity are data (`identity.named`): rename every config class of a
+    trial's resolved config, and the golden ids and the committed stores' ids stay."""
+    from curious_bench import tasks
+    from curious_bench.baselines import ddpg, example_competence, selectors, td3, train
+    from curious_bench.tasks import scene, standin
+
+    classes = (train.TrainConfig, train.SensorPerturbation, tasks.TaskConfig,
+               scene.PhysicsSettings, standin.StandinConfig, selectors.Uniform,
+               selectors.LearningProgress, example_competence.InverseCompetence, ddpg.DDPG,
+               td3.TD3)
+    names = {cls: (cls.__name__, cls.__qualname__) for cls in classes}
+    for cls in classes:  # set and restored by hand: monkeypatch cannot undo __qualname__
+        cls.__name__, cls.__qualname__ = (f"Renamed{n}" for n in names[cls])
+    try:
+        _ids_stay()
+        # without the declarations, a rename would move them: the test can fail
+        monkeypatch.delattr(train.TrainConfig, "__identity_name__")
+        cell = proto.get_protocol("smoke").cells()[0]
+        assert proto.trial_id(cell, 0) != GOLDEN_IDS[("smoke", "PointPush-Standin-v1",
+                                                      "curious", 0)]
+    finally:
+        for cls, (name, qualname) in names.items():
+            cls.__name__, cls.__qualname__ = name, qualname
+
+
+def _ids_stay():
+    import sqlite3
+
+    for key in GOLDEN_IDS:
+        test_trial_ids_are_golden(key)
+    root = ROOT / "leaderboard"
+    for name, path in (("allocation", "allocation-v2"), ("develop", "develop"),
+                       ("perturbation", "perturbation")):
+        store = root / path / "results.sqlite"
+        if not store.exists():
+            continue
+        with sqlite3.connect(f"file:{store}?mode=ro", uri=True) as con:
+            stored = {r[0] for r in con.execute("SELECT trial_id FROM trials WHERE protocol = ? "
+                                                "AND protocol_version = ?",
+                                                (name, proto.get_protocol(name).version))}
+        mine = {proto.trial_id(c, s) for c in proto.get_protocol(name).cells() for s in c.seeds}
+        assert stored and stored <= mine, name
+
+
 def test_a_field_added_with_its_default_keeps_every_trial_id():
     @dataclasses.dataclass(frozen=True)
     class Old:

@@ -13,7 +13,7 @@ from test_learner import PROBE_HIDDEN, _constant_critic, _probe_batch
 
 from curious_bench.baselines import agents, ddpg, goal_layouts, td3
 
-HP = ddpg.DDPGConfig(hidden=PROBE_HIDDEN)
+HP = ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN)
 
 
 def _state(td3_config=td3.TD3(), obs_size=3, num_modules=2):

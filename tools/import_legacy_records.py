@@ -29,7 +29,7 @@ import re
 
 from curious_bench import protocol, store, tasks
 from curious_bench.baselines import agents, train
-from curious_bench.core.identity import identity_repr
+from curious_bench.core.identity import identity_repr, type_name
 from curious_bench.tasks.config import ORIGINAL_SETTINGS
 
 SEED_DERIVATION = "jax.random.split(jax.random.key(0), n_seeds)[seed]"
@@ -50,7 +50,7 @@ def record_repr(config) -> str:
     """`repr(config)` as the legacy records wrote it: every field of their time."""
     fields = ", ".join(f"{f.name}={getattr(config, f.name)!r}" for f in dataclasses.fields(config)
                        if f.repr and f.name not in AFTER_RECORDS)
-    return f"{type(config).__name__}({fields})"
+    return f"{type_name(config)}({fields})"
 
 
 def task_id(record: dict) -> str:
@@ -76,7 +76,7 @@ def rows(path: pathlib.Path, root: pathlib.Path) -> tuple[list[dict], list[dict]
     r = json.loads(path.read_text())
     ident, budget = r["identity"], train_config(r["train_config"])
     n_epochs, n_seeds = len(r["env_steps"]), int(ident["seeds"])
-    hidden = ident.get("hidden", list(agents.DDPGConfig().hidden))  # absent: the default
+    hidden = ident.get("hidden", list(agents.ActorCriticConfig().hidden))  # absent: the default
     config = {"task": {"id": task_id(r), "config": r["task"]},
               "agent": {"name": ident["agent"], "hidden": hidden},
               "train": protocol.jsonable(budget),
