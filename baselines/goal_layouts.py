@@ -29,8 +29,8 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from curious_bench.core.goals import GOAL_SIZE
 from curious_bench.core.registry import lookup
-from curious_bench.tasks.modules import GOAL_SIZE
 
 from . import networks as nets
 from . import replay

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from curious_bench.tasks.modules import GOAL_SIZE
+from curious_bench.core.goals import GOAL_SIZE
 
 HIDDEN = (256, 256, 256)
 NORM_CLIP = 5.0  # normalised inputs are clipped to ±5 (Baselines' clip_range)

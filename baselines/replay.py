@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from curious_bench.tasks.modules import GOAL_SIZE
+from curious_bench.core.goals import GOAL_SIZE
 
 HER_K = 4
 

@@ -263,13 +263,13 @@ class Trainer:
 
     def program_identity(self) -> tuple:
         """Everything of this trainer that `run` bakes into its program, on top of the env and
-        the state's shapes: the budget (but not `n_epochs`, which `run` does not read), the
-        agent's fields that shape the loop (not its name, description or selector config), the
-        selector's functions and the perturbation. Trainers with equal identity on the same env
+        the state's shapes: the budget (but not `n_epochs` or `stop_at`, which only the harness
+        reads), the agent's fields that shape the loop (not its name, description or selector
+        config), the selector's functions and the perturbation. Trainers with equal identity on the same env
         trace the same program, so a runner may compile it once for all of them: e.g. curious,
         muvfa-random and inverse-competence, whose selectors differ only in data."""
         loop = dataclasses.replace(self.agent, name="", description="", selector=None)
-        return (dataclasses.replace(self.config, n_epochs=1), loop,
+        return (dataclasses.replace(self.config, n_epochs=1, stop_at=None), loop,
                 sel.program_functions(self.selector), self.perturbation)
 
     def obs_offset(self, epochs_done: jax.Array) -> jax.Array | None:

@@ -26,6 +26,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from curious_bench.core.goals import GOAL_SIZE
+
 from . import distractors as dist
 from . import modules as mod
 
@@ -120,7 +122,7 @@ def check(env: ModularGoalEnv, seed: int = 0, n_steps: int | None = None) -> Non
 
 
 def _check_state(env: ModularGoalEnv, state, t: int) -> None:
-    n, g, info = env.num_modules, mod.GOAL_SIZE, state.info
+    n, g, info = env.num_modules, GOAL_SIZE, state.info
     shapes = {"obs": (state.obs.shape, (env.observation_size,)),
               "goals": (info["goals"].shape, (n, g)), "outcomes": (info["outcomes"].shape, (n, g)),
               "outcomes0": (info["outcomes0"].shape, (n, g)), "moved": (info["moved"].shape, (n,)),

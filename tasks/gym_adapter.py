@@ -39,9 +39,10 @@ import jax
 import numpy as np
 from gymnasium import spaces
 
+from curious_bench.core.goals import GOAL_SIZE
+
 from .config import TaskConfig
 from .fetch_arm import ModularFetchArm
-from .modules import GOAL_SIZE
 from .registry import make, task_config
 
 

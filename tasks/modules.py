@@ -31,7 +31,6 @@ GOAL_Z_MAX = scene.TABLE_TOP_Z + 0.45
 MOVED_THRESHOLD = 1e-3  # an outcome "moved" when any coordinate changed by more than this
 
 
-GOAL_SIZE = 3  # every kind's goal is a position in the scene: replay, networks and spaces use it
 
 
 class Kind(enum.IntEnum):

@@ -145,3 +145,17 @@ def test_the_results_model_and_the_runner_do_not_import_matplotlib():
                          timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]"
+
+
+def test_the_agents_import_without_the_physics():
+    """`baselines/` shares only `core/` with the task (the goal size lives there), so importing
+    the agents pulls in neither the task family nor MuJoCo."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import curious_bench.baselines; print(sorted(m for m in sys.modules "
+            "if m.startswith(('mujoco', 'curious_bench.tasks'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "[]"

@@ -30,8 +30,10 @@ def test_selecting_agents_have_one_program_identity_and_the_others_their_own():
     shared = {_identity(a) for a in ("curious", "muvfa-random", "inverse-competence")}
     assert len(shared) == 1
     assert _identity("her-flat") not in shared and _identity("curious-td3") not in shared
-    # The epoch count is not part of the program (a run's chunks are); other budget fields are.
+    # The epoch count and the stop level are not part of the program (the harness reads them:
+    # a run's chunks are, and where it ends); other budget fields are.
     assert _identity("curious", dataclasses.replace(SMOKE.train, n_epochs=7)) in shared
+    assert _identity("curious", dataclasses.replace(SMOKE.train, stop_at=0.9)) in shared
     assert _identity("curious", dataclasses.replace(SMOKE.train, n_updates=3)) not in shared
 
 
