@@ -7,6 +7,7 @@ import pathlib
 
 import numpy as np
 import pytest
+import synthetic
 
 from curious_bench import cli, stats
 from curious_bench import leaderboard as lb
@@ -140,17 +141,18 @@ def test_the_cli_writes_the_table_and_refuses_what_it_cannot_read(importer, tmp_
                    f"curious-bench: error: no finished trials in {store} of protocols x*"]
 
 
-def test_the_summary_carries_a_stopped_seed_on_to_the_last_seeds_end():
-    """learnability-small's seeds each stopped at 0.9 at their own epoch: the summary's mean
-    curve holds each stopped seed at its last success, over the longest seed's epochs (its MJX
-    record; the C record is another row)."""
-    groups = view.read([pathlib.Path(__file__).parents[1] / "leaderboard" / "learnability"
-                        / "results.sqlite"], prefix="learnability-small")
-    assert sorted(k.backend for k in groups) == ["c", "mjx"]
-    groups = {k: v for k, v in groups.items() if k.backend == "mjx"}
+def test_the_summary_carries_a_stopped_seed_on_to_the_last_seeds_end(tmp_path):
+    """learnability-small's seeds each stop at 0.9 at their own epoch: the summary's mean curve
+    holds each stopped seed at its last success, over the longest seed's epochs."""
+    cell = proto.get_protocol("learnability-small").cells()[0]
+    rates = np.linspace(0.08, 0.2, len(cell.seeds))  # seed i's success rises by rates[i] an epoch
+    success = np.minimum(1.0, rates[:, None] * np.arange(1, 21))
+    with st.Store(tmp_path / "r.sqlite") as store:
+        synthetic.write(store, synthetic.cell_result(cell, success))
+    groups = view.read([tmp_path / "r.sqlite"], prefix="learnability-small")
     (trials,) = groups.values()
     lengths = [len(t.epochs["epoch"]) for t in trials]
-    assert len(set(lengths)) > 1, "the committed seeds no longer stop at different epochs"
+    assert len(set(lengths)) > 1 and max(lengths) < 20  # every seed stopped, at its own epoch
     longest = trials[int(np.argmax(lengths))]
     mean = np.mean([np.pad(t.epochs["eval_success_mean"], (0, max(lengths) - n), mode="edge")
                     for t, n in zip(trials, lengths)], axis=0)
