@@ -51,6 +51,16 @@ def test_the_site_publishes_the_tables_csvs_and_no_build_code(site):
         assert (site / path.relative_to(ROOT)).is_file(), path
 
 
+def test_every_dated_note_is_a_page_in_the_nav(site):
+    """The pre-registrations and run notes the pages cite are one click away."""
+    home = (site / "index.html").read_text()
+    notes = sorted(ROOT.glob("notes/*.md"))
+    assert notes
+    for note in notes:
+        assert (site / "notes" / note.stem / "index.html").is_file(), note
+        assert f'href="notes/{note.stem}/"' in home, note
+
+
 def test_the_home_page_shows_a_result_and_each_scaling_page_its_figure(site):
     home = (site / "index.html").read_text()
     assert "<img" in home and "<table" in home
