@@ -63,21 +63,23 @@ PANELS = (("eval_success", "eval success"), ("competence", "competence"),
 
 
 def module_curves(trial: Trial, title: str, path: pathlib.Path):
-    """Per-module curves of one run; panels with no records say so instead of plotting zeros."""
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(4.0 * len(PANELS), 3.4), sharex=True)
-    epochs, names = trial.epochs["epoch"], trial.module_names
-    for ax, (key, label) in zip(axes, PANELS):
-        ax.set(title=label, xlabel="epoch")
+    """Per-module curves of one run against env steps (the learning curves' axis), two panels
+    a row so that they stay legible at a page's width; panels with no records say so instead
+    of plotting zeros."""
+    fig, axes = plt.subplots(2, len(PANELS) // 2, figsize=(9.0, 6.4), sharex=True)
+    steps, names = trial.epochs["env_steps"], trial.module_names
+    for i, (ax, (key, label)) in enumerate(zip(axes.flat, PANELS)):
+        ax.set(title=label, xlabel="training env steps" if i >= len(PANELS) // 2 else None)
         ax.grid(alpha=0.3)
         values = trial.epochs.get(key)
         if values is None or not np.isfinite(values).any():
             ax.text(0.5, 0.5, "not recorded by this agent", ha="center", va="center",
-                    transform=ax.transAxes, fontsize=9, color="gray")
+                    transform=ax.transAxes, fontsize=10, color="gray")
             continue
         for label_m, curve in _module_lines(values, names, trial.achievable):
-            ax.plot(epochs, curve, label=label_m)
-        ax.legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
+            ax.plot(steps, curve, label=label_m)
+        ax.legend(fontsize=9)
+    fig.suptitle(title, fontsize=11)
     return save_figure(fig, path)
 
 
