@@ -265,9 +265,9 @@ class Trainer:
         """Everything of this trainer that `run` bakes into its program, on top of the env and
         the state's shapes: the budget (but not `n_epochs` or `stop_at`, which only the harness
         reads), the agent's fields that shape the loop (not its name, description or selector
-        config), the selector's functions and the perturbation. Trainers with equal identity on the same env
-        trace the same program, so a runner may compile it once for all of them: e.g. curious,
-        muvfa-random and inverse-competence, whose selectors differ only in data."""
+        config), the selector's functions and the perturbation. Trainers with equal identity on
+        the same env trace the same program, so a runner may compile it once for all of them:
+        e.g. curious, muvfa-random and inverse-competence, whose selectors differ only in data."""
         loop = dataclasses.replace(self.agent, name="", description="", selector=None)
         return (dataclasses.replace(self.config, n_epochs=1, stop_at=None), loop,
                 sel.program_functions(self.selector), self.perturbation)

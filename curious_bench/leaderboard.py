@@ -37,7 +37,7 @@ from curious_bench.results import (
     row_key,
 )
 from curious_bench.store import Store, Trial, check_writable
-from curious_bench.tables import csv_text, markdown_table
+from curious_bench.tables import compact_table, csv_text, markdown_table
 
 DEFAULT_OUT = "leaderboard"
 
@@ -84,6 +84,9 @@ COLUMNS = ("protocol", "budget", "task", "physics", "agent", "seeds", "final suc
            "wall time (s, the row's cells summed, incl. compile)", "device")
 
 
+# What "Every row" shows on the page; leaderboard.csv holds all of COLUMNS' numbers.
+SHORT_COLUMNS = tuple(c for c in COLUMNS if c not in ("final IQM [95% CI]",
+                                                      "per-module final success"))
 READING = "How to read these tables"  # the notes' heading (and its anchor)
 
 
@@ -239,7 +242,7 @@ def to_markdown(rows: list[Row], baseline: str,
     lines += list(orders)
     lines += [f"## {READING}", "", *notes(baseline), ""]
     lines += ["## Every row (all protocol versions and budgets)", ""]
-    lines += markdown_table(COLUMNS, (_cells(r) for r in rows))
+    lines += compact_table(COLUMNS, (_cells(r) for r in rows), SHORT_COLUMNS, "leaderboard.csv")
     if images:
         lines += ["", "## Figures", ""]
         for caption, path in images:

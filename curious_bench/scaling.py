@@ -44,7 +44,7 @@ from curious_bench.protocol import (
     tier_summary,
 )
 from curious_bench.store import DEFAULT_WORK_DIR, Store, Trial
-from curious_bench.tables import csv_text, markdown_table
+from curious_bench.tables import compact_table, csv_text, markdown_table
 
 
 def _studies() -> dict[str, Protocol]:
@@ -377,11 +377,13 @@ def cost_markdown(rows: list[dict]) -> str:
     header = ["series", "modules", "task", "agent", "seeds", "env steps per seed",
               "sample-updates per seed", "env steps/s", "compile s", "wall s",
               "peak memory so far MiB (process or device)", "device"]
-    body = "\n".join(markdown_table(header, (
+    shown = ["series", "modules", "agent", "seeds", "env steps per seed", "env steps/s",
+             "wall s", "peak memory so far MiB (process or device)", "device"]
+    body = "\n".join(compact_table(header, (
         [r["series"], r["n_modules"], f"`{r['task']}`", r["agent"], r["seeds"], r["env_steps"],
          f"{r['sample_updates']:.3g}", f"{r['env_steps_per_s']:.0f}", f"{r['compile_s']:.1f}",
          f"{r['wall_s']:.1f}",
-         f"{r['peak_memory_mib']:.0f}", r["device"]] for r in rows))) + "\n"
+         f"{r['peak_memory_mib']:.0f}", r["device"]] for r in rows), shown, "cost.csv")) + "\n"
     note = ("\nenv steps/s: training env steps of all the cell's seeds (vmapped in one program) "
             "per second of wall time from the first to the last epoch (compilation excluded; "
             "learner updates, evaluation and checkpoints included). Compile s: this call's "

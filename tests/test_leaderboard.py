@@ -391,3 +391,21 @@ def test_around_the_fault_known_answer(store, tmp_path):
     paths = lb.write(store.path, tmp_path / "out")
     assert any(p.name.endswith("_fault.png") for p in (tmp_path / "out/figures").iterdir())
     assert "Around the fault" in paths["md"].read_text()
+
+
+def test_every_row_fits_a_page_and_links_the_csv_with_every_number(store):
+    """A column with one value in every row (the device here) is one line above the table;
+    the columns left out (IQM, per-module success) are in leaderboard.csv, linked."""
+    for seed in range(2):
+        _trial(store, "curious", seed, 0.5)
+        _trial(store, "muvfa-random", seed, 0.9)
+    md = lb.to_markdown(res.build_rows(store.trials()), lb.DEFAULT_BASELINE)
+    every = md.split("## Every row")[1].split("\n## ")[0]
+    table = [line for line in every.splitlines() if line.startswith("|")]
+    assert "device: 1 x cpu:cpu" in every and "device" not in table[0]
+    assert "IQM" not in table[0] and "agent" in table[0] and len(table) == 4
+    assert "[leaderboard.csv](leaderboard.csv)" in every
+    _trial(store, "her-flat", 0, 0.1, device="cpu B")  # two devices: the column stays
+    md = lb.to_markdown(res.build_rows(store.trials()), lb.DEFAULT_BASELINE)
+    table = [line for line in md.split("## Every row")[1].splitlines() if line.startswith("|")]
+    assert "| device |" in table[0]
