@@ -148,7 +148,7 @@ def _cells(row: Row) -> list[str]:
             _times(row, row.modules), str(row.env_steps), f"{row.wall_time:.1f}", row.device]
 
 
-# -- the headline: task x agent for each protocol's latest version -------------------------------
+# -- the headline: agent x task for each protocol's latest version -------------------------------
 class Headline(NamedTuple):
     title: str
     agents: list[str]
@@ -214,9 +214,12 @@ def _headline(title: str, rows: list[Row]) -> Headline:
 
 
 def headline_markdown(headline: Headline, baseline: str = DEFAULT_BASELINE) -> list[str]:
+    """The matrix with an agent per row and a task per column: a protocol has few tasks and
+    more agents, so the table stays narrow enough for a phone."""
     lines = [f"## {headline.title}", ""] + markdown_table(
-        ["task", *headline.agents],
-        ([task, *("<br>".join(c) for c in cells)] for task, cells in headline.rows))
+        ["agent", *(task for task, _ in headline.rows)],
+        ([agent, *("<br>".join(cells[i]) for _, cells in headline.rows)]
+         for i, agent in enumerate(headline.agents)))
     return lines + ["", f"▲ / ▼: better / worse than `{baseline}` at alpha {stats.ALPHA} per "
                         f"tail; times are median env steps, `>N` censored "
                         f"([{READING.lower()}](#{_anchor(READING)})).", ""]
