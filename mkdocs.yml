@@ -19,6 +19,7 @@ nav:
       - "allocation v2 leaderboard": leaderboard/allocation-v2/leaderboard.md
       - "allocation v1 leaderboard": leaderboard/allocation/leaderboard.md
       - "Perturbation (finding 5)": perturbation.md
+      - "perturbation leaderboard": leaderboard/perturbation/leaderboard.md
       - "develop leaderboard": leaderboard/develop/leaderboard.md
       - "Scaling study (reduced): results": leaderboard/scaling/reduced/results.md
       - "Scaling study (reduced): cost": leaderboard/scaling/reduced/cost.md
