@@ -87,6 +87,7 @@ def as_trial(record: dict, n_eval: int) -> Trial:
             "config_json": json.dumps({"train": {"n_eval": n_eval}})}
     epochs = {k: np.asarray(record[k], float) for k in PER_MODULE if k in record}
     epochs["epoch"] = np.asarray(record["epochs"])
+    epochs["env_steps"] = np.asarray(record["env_steps"])
     return Trial(meta, epochs)
 
 

@@ -45,8 +45,10 @@ def bad_input_first_time(marker: str) -> str:
 
 
 def mark_after(marker_and_seconds: tuple[str, float]) -> str:
-    """Sleeps, then leaves `marker` behind: a cell still running, or one already done (0 s)."""
+    """Leaves `<marker>.started`, sleeps, then leaves `marker` behind: a cell still running, or
+    one already done (0 s)."""
     marker, seconds = marker_and_seconds
+    pathlib.Path(marker + ".started").write_text("running")
     time.sleep(seconds)
     pathlib.Path(marker).write_text("ran to the end")
     return marker
@@ -116,6 +118,15 @@ def test_an_interrupted_map_stops_the_worker_still_running(executor, tmp_path):
     slow, fast = str(tmp_path / "slow"), str(tmp_path / "fast")
     arriving = executor.map(mark_after, [(slow, 8.0), (fast, 0.0)])
     assert next(arriving) == fast
+    # Close once the slow task runs: a task Ray has pushed to a worker that has not started it
+    # can still run after ray.cancel (a Ray race, ray-project/ray#24359), which a loaded
+    # machine widens; this test is about the worker still running.
+    started = pathlib.Path(slow + ".started")
+    for _ in range(600):
+        if started.exists():
+            break
+        time.sleep(0.1)
+    assert started.exists()
     arriving.close()
     time.sleep(12)  # past the slow task's end, had it run on
     assert not pathlib.Path(slow).exists()
