@@ -5,6 +5,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import synthetic
 
 from curious_bench import protocol as proto
 from curious_bench import runner
@@ -18,22 +19,11 @@ SUCCESS = np.array([[0.2, 0.95, 0.96, 0.97, 0.99],   # held from epoch 2: ends a
 
 
 def _result(stop_at):
-    n_seeds, n_epochs = SUCCESS.shape
-    cell = proto.CellSpec(proto.STANDIN_TASK, "muvfa-random", tuple(range(n_seeds)),
-                          dataclasses.replace(SMOKE.train, n_epochs=n_epochs, stop_at=stop_at),
+    cell = proto.CellSpec(proto.STANDIN_TASK, "muvfa-random", tuple(range(len(SUCCESS))),
+                          dataclasses.replace(SMOKE.train, n_epochs=SUCCESS.shape[1],
+                                              stop_at=stop_at),
                           SMOKE.name, SMOKE.version)
-    epochs = np.tile(np.arange(1, n_epochs + 1), (n_seeds, 1))
-    records = dict(epoch=epochs, env_steps=100 * epochs, episodes=epochs,
-                   finite=np.ones((n_seeds, n_epochs), bool), eval_success_mean=SUCCESS,
-                   eval_success=np.stack([SUCCESS, SUCCESS, np.full_like(SUCCESS, np.nan)], -1))
-    return runner.CellResult(
-        cell=cell, cell_id=proto.cell_id(cell),
-        trial_ids=tuple(proto.trial_id(cell, s) for s in cell.seeds), records=records,
-        epoch_wall=np.arange(1.0, n_epochs + 1), wall_time=5.0, compile_time=1.0,
-        env_steps=500, peak_memory=None, versions={}, device="cpu",
-        module_names=("reach", "push0", "distract0"), achievable=(True, True, False),
-        resumed_from_epoch=0, failed_epoch=runner.failed_epochs(records),
-        stopped_epoch=runner.stopped_epochs(records, stop_at))
+    return synthetic.cell_result(cell, SUCCESS, env_steps_per_epoch=100)
 
 
 def test_a_seed_stops_where_it_has_held_the_level_two_epochs():
