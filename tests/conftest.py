@@ -14,34 +14,20 @@ from curious_bench.runtime import enable_compile_cache
 enable_compile_cache()  # ~/.cache/curious_bench/jax or $CURIOUS_BENCH_JAX_CACHE, as the CLI
 
 
+def pytest_collection_modifyitems(items):
+    """Files with a slow test first, each file's order kept: pytest-xdist hands out whole files
+    in collection order (`--dist loadfile --no-loadscope-reorder`), so the long ones start on
+    both workers early and the many short ones fill the end, instead of one worker finishing
+    a long file alone."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow)
+
+
 @pytest.fixture(scope="session")
 def paper_env():
     from curious_bench import tasks
 
     return tasks.make("ModularFetch-4M2D-v2")
-
-
-# 12 epochs x 10 cycles x 2 episodes = 12 000 env steps and 2 400 updates per seed: Reach alone
-# on the MJX task is learned by then (test_learning_fetch), and `render` reads its checkpoint.
-REACH_TASK = "ModularFetch-1A-v2"
-
-
-@pytest.fixture(scope="session")
-def reach_run(tmp_path_factory):
-    """One trained Fetch cell (muvfa-random on Reach, 3 vmapped seeds) through the runner:
-    (store path, work dir, `runner.CellResult`). One compile (about a minute here) and about a
-    minute of training."""
-    from curious_bench import protocol, runner
-    from curious_bench.baselines.train import TrainConfig
-    from curious_bench.store import Store
-
-    budget = TrainConfig(n_envs=2, n_epochs=12, cycles_per_epoch=10, n_updates=20,
-                         batch_size=128, buffer_episodes=1000, n_eval=20)
-    cell = protocol.CellSpec(REACH_TASK, "muvfa-random", (0, 1, 2), budget, "test-reach")
-    root = tmp_path_factory.mktemp("reach")
-    with Store(root / "results.sqlite") as store:
-        (result,) = runner.run_cells([cell], store, root / "work")
-    return root / "results.sqlite", root / "work", result
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from curious_bench.tasks import standin
 CONFIG = tr.TrainConfig(n_envs=2, n_epochs=4, cycles_per_epoch=2, n_updates=2, batch_size=16,
                         buffer_episodes=6, n_eval=4)  # the buffer wraps within the run
 AGENT = dataclasses.replace(agents.get("muvfa-random"), name="muvfa-random-small",
-                            ddpg=ddpg.ActorCriticConfig(hidden=(16, 16)))
+                            actor_critic=ddpg.ActorCriticConfig(hidden=(16, 16)))
 HALF = CONFIG.n_epochs // 2
 
 
@@ -47,6 +47,7 @@ def seeds():
     return jax.random.split(jax.random.key(7), 2)
 
 
+@pytest.mark.slow
 def test_resume_from_checkpoint_is_bitwise_identical(env, seeds, tmp_path):
     init, run = _programs(tr.make_train(env, CONFIG, AGENT))
     whole_state, whole_records = run(init(seeds), CONFIG.n_epochs)

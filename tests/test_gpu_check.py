@@ -3,6 +3,10 @@ and writes every field of its record, so the GPU run, when a GPU is lent, is one
 
 import json
 
+import pytest
+
+pytestmark = pytest.mark.slow  # the whole script at a tiny size: a minute of compile
+
 
 def test_gpu_check_tiny_writes_its_record(benchmark_script, tmp_path):
     module = benchmark_script("gpu_check")

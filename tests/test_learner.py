@@ -420,8 +420,8 @@ def test_eval_modules_cover_achievable_evenly(env):
 def test_evaluate_reports_achievable_modules_only(env):
     config = tr.TrainConfig(n_eval=6)
     agent = agents.Agent("probe", "probe-sized networks",
-                         ddpg=ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN))
-    learner = _probe_learner(agent.ddpg, env.observation_size, env.num_modules)
+                         actor_critic=ddpg.ActorCriticConfig(hidden=PROBE_HIDDEN))
+    learner = _probe_learner(agent.actor_critic, env.observation_size, env.num_modules)
     ops = agent.learner_ops()
     records = jax.jit(lambda k: tr.evaluate(env, learner, config, ops, k))(jax.random.key(0))
     per_module = np.asarray(records["eval_success"])
@@ -445,6 +445,7 @@ def two_seed_run():
     return _two_seed_run()
 
 
+@pytest.mark.slow
 def test_reach_is_learned_under_vmap_over_seeds(two_seed_run):
     # Full-size networks and the spec's hyperparameters; only the budget (and batch) is small.
     state, records = two_seed_run
@@ -460,6 +461,7 @@ def test_reach_is_learned_under_vmap_over_seeds(two_seed_run):
     assert not np.array_equal(kernels[0], kernels[1])  # the two seeds differ
 
 
+@pytest.mark.slow
 def test_same_seed_is_bitwise_identical(two_seed_run):
     # A fresh make_train and trace (compiled code comes from the persistent cache): catches
     # Python-side state leaking between builds as well as run-to-run nondeterminism.

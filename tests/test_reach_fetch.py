@@ -1,16 +1,47 @@
-"""`curious-bench render`: a trial's checkpoint -> a video of its policy. Known answer: the
-policy restored from `reach_run`'s checkpoint (Reach, eval success about 0.97+) reaches its
-goals, where an untrained learner of the same agent, from the same starts, does not."""
+"""Reach on the real MJX task, trained once through the runner (`reach_run`): the shared learner
+learns it within a few CPU minutes, and `curious-bench render` turns a trial's checkpoint into a
+video of its policy. Known answer: the restored policy reaches its goals, where an untrained
+learner of the same agent, from the same starts, does not."""
 
 import jax
 import numpy as np
 import pytest
 from PIL import Image
 
-from curious_bench import render_policy
+from curious_bench import protocol, render_policy, runner
 from curious_bench.baselines import agents, train
 from curious_bench.core.errors import UserError
+from curious_bench.store import Store
 from curious_bench.tasks import render
+
+pytestmark = pytest.mark.slow  # minutes of compile and training: `-m "not slow"` skips it
+
+# 12 epochs x 10 cycles x 2 episodes = 12 000 env steps and 2 400 updates per seed: Reach alone
+# on the MJX task is learned by then (below), and `render` reads its checkpoint.
+REACH_TASK = "ModularFetch-1A-v2"
+
+
+@pytest.fixture(scope="module")
+def reach_run(tmp_path_factory):
+    """One trained Fetch cell (muvfa-random on Reach, 3 vmapped seeds) through the runner:
+    (store path, work dir, `runner.CellResult`)."""
+    budget = train.TrainConfig(n_envs=2, n_epochs=12, cycles_per_epoch=10, n_updates=20,
+                         batch_size=128, buffer_episodes=1000, n_eval=20)
+    cell = protocol.CellSpec(REACH_TASK, "muvfa-random", (0, 1, 2), budget, "test-reach")
+    root = tmp_path_factory.mktemp("reach")
+    with Store(root / "results.sqlite") as store:
+        (result,) = runner.run_cells([cell], store, root / "work")
+    return root / "results.sqlite", root / "work", result
+
+
+def test_reach_is_learned_on_the_mjx_task(reach_run):
+    _, _, result = reach_run
+    success = result.records["eval_success_mean"]  # (seeds, epochs), 20 episodes each
+    assert np.all(success[:, 0] <= 0.2), success  # it starts unable to reach
+    # Measured at commit time: last-3-epoch means 0.98, 1.00, 0.98 (60 episodes per seed).
+    assert success[:, -3:].mean() >= 0.9, success
+    assert np.all(success[:, -3:].mean(1) >= 0.8), success
+
 
 ROLLOUT_SEEDS = tuple(range(8))
 
@@ -22,7 +53,6 @@ def _final_success(env, policy, seeds):
                   ["success"][-1]) for s in seeds]
 
 
-@pytest.mark.slow
 def test_the_restored_policy_is_the_trained_one(reach_run):
     store, work, result = reach_run
     env, policy = render_policy.trial_policy(store, work, result.trial_ids[1])
