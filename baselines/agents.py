@@ -16,8 +16,9 @@ import os
 import sys
 from typing import Literal
 
+from curious_bench.core import identity
 from curious_bench.core.errors import UserError
-from curious_bench.core.identity import added_field, in_identity, type_name
+from curious_bench.core.identity import added_field, renamed_field
 from curious_bench.core.registry import Registry
 
 from . import learners
@@ -33,8 +34,8 @@ class Agent:
     self_eval_p: float = 0.0  # share of rollouts that are noise-free self-evaluations
     interest_replay: bool = False  # split minibatches over per-module "moved" buffers
     goal_layout: Literal["modular", "flat"] = "modular"
-    # The actor-critic hyperparameters, whatever the learner.
-    ddpg: ActorCriticConfig = ActorCriticConfig()
+    # The actor-critic hyperparameters, whatever the learner (stored under its first name).
+    actor_critic: ActorCriticConfig = renamed_field("ddpg", ActorCriticConfig())
     learner: learners.LearnerConfig = added_field(DDPG())  # DDPG, TD3 (`td3.py`), ...
 
     def __post_init__(self):
@@ -53,11 +54,11 @@ class Agent:
     def to_dict(self) -> dict:
         """JSON-ready, with the selector's and learner's kinds spelled out (part of a trial's
         identity; the learner only when it is not DDPG, so earlier trials keep their ids)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-               if in_identity(self, f)}
+        out = {identity.stored_name(f): getattr(self, f.name) for f in dataclasses.fields(self)
+               if identity.in_identity(self, f)}
         out = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
                for k, v in out.items()}
-        out["selector"] = {"kind": type_name(self.selector), **out["selector"]}
+        out["selector"] = {"kind": identity.type_name(self.selector), **out["selector"]}
         if "learner" in out:
             out["learner"] = learners.to_dict(self.learner)
         return out
@@ -72,7 +73,7 @@ class Agent:
 
     def learner_ops(self) -> learners.LearnerOps:
         """The learner's functions under this agent's hyperparameters."""
-        return self.learner.build(self.ddpg)
+        return self.learner.build(self.actor_critic)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,7 +95,7 @@ class LearnerPreset:
     def apply(self, agent: Agent) -> Agent:
         if self.hidden is None:
             return agent
-        return dataclasses.replace(agent, ddpg=dataclasses.replace(agent.ddpg,
+        return dataclasses.replace(agent, actor_critic=dataclasses.replace(agent.actor_critic,
                                                                    hidden=self.hidden))
 
 

@@ -7,9 +7,9 @@ also freezes its *legacy* value, the behaviour every trial before the field had:
 field holds that value it is left out of the resolved config (earlier trials keep their ids),
 and with any other value it is in (a different trial). The legacy value is stored apart from
 the default, so changing the default later cannot make new trials take old trials' ids.
-Removing or renaming a field needs `IDENTITY_VERSION` bumped (the golden ids in
-tests/test_protocol.py pin both). A class's name in an identity is data too (`named`), so a class
-can be renamed or moved freely.
+Removing a field needs `IDENTITY_VERSION` bumped (the golden ids in tests/test_protocol.py pin
+it). Names are data: a class's name in an identity (`named`) and a field's (`renamed_field`), so
+a class can be renamed or moved, and a field renamed, without moving an id.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from typing import Any
 IDENTITY_VERSION = 1
 _ADDED = "curious_bench.added_field"
 _NAME = "__identity_name__"
+_STORED_AS = "curious_bench.stored_as"
 
 
 def named(name: str):
@@ -47,6 +48,17 @@ def added_field(default: Any, *, legacy: Any = None, **metadata: Any) -> Any:
                              metadata={**metadata, _ADDED: default if legacy is None else legacy})
 
 
+def renamed_field(stored_as: str, default: Any, **metadata: Any) -> Any:
+    """A dataclass field renamed after trials exist: `stored_as`, its name then, stays its name
+    in trial identities; `metadata` is the field's other metadata."""
+    return dataclasses.field(default=default, metadata={**metadata, _STORED_AS: stored_as})
+
+
+def stored_name(f: dataclasses.Field) -> str:
+    """Field `f`'s name in trial identities (and in stored resolved configs)."""
+    return f.metadata.get(_STORED_AS, f.name)
+
+
 def in_identity(obj: Any, f: dataclasses.Field) -> bool:
     """Whether field `f` of dataclass instance `obj` belongs in its resolved config."""
     return not (_ADDED in f.metadata and getattr(obj, f.name) == f.metadata[_ADDED])
@@ -55,6 +67,6 @@ def in_identity(obj: Any, f: dataclasses.Field) -> bool:
 def identity_repr(obj: Any) -> str:
     """`repr(obj)` as it read before its added fields existed: those at their legacy values left
     out (records written by older code hold such reprs)."""
-    fields = ", ".join(f"{f.name}={getattr(obj, f.name)!r}" for f in dataclasses.fields(obj)
+    fields = ", ".join(f"{stored_name(f)}={getattr(obj, f.name)!r}" for f in dataclasses.fields(obj)
                        if f.repr and in_identity(obj, f))
     return f"{type_name(obj)}({fields})"

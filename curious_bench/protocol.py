@@ -555,8 +555,8 @@ def jsonable(x: Any) -> Any:
     with its type's name and only the fields in its identity (`core.identity`)."""
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return {"_type": identity.type_name(x),
-                **{f.name: jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)
-                   if identity.in_identity(x, f)}}
+                **{identity.stored_name(f): jsonable(getattr(x, f.name))
+                   for f in dataclasses.fields(x) if identity.in_identity(x, f)}}
     if isinstance(x, enum.Enum):
         return x.name
     if isinstance(x, dict):

@@ -274,7 +274,7 @@ SEEDS = 2
 
 @pytest.mark.parametrize("name", agents.list_agents())
 def test_registered_agent_runs_end_to_end(env, name):
-    agent = dataclasses.replace(agents.get(name), ddpg=SMALL)
+    agent = dataclasses.replace(agents.get(name), actor_critic=SMALL)
     state, records = jax.jit(jax.vmap(tr.make_train(env, E2E, agent)))(
         jax.random.split(jax.random.key(0), SEEDS))
     n = env.num_modules

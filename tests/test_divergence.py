@@ -20,7 +20,7 @@ BASE = agents.get("muvfa-random")
 # outputs overflow float32 within the first epoch's updates.
 DIVERGING = dataclasses.replace(BASE, name="diverging-test",
                                 description="muvfa-random at a learning rate of 1e30",
-                                ddpg=dataclasses.replace(BASE.ddpg, actor_lr=1e30,
+                                actor_critic=dataclasses.replace(BASE.actor_critic, actor_lr=1e30,
                                                          critic_lr=1e30))
 
 

@@ -134,7 +134,7 @@ def test_her_flat_runs_end_to_end_under_vmap(env):
     agent = agents.get("her-flat")
     assert agent.goal_layout == "flat"
     small = agents.Agent("her-flat-small", "test size", selector=agent.selector,
-                         goal_layout="flat", ddpg=ddpg.ActorCriticConfig(hidden=(32, 32)))
+                         goal_layout="flat", actor_critic=ddpg.ActorCriticConfig(hidden=(32, 32)))
     trainer = tr.make_train(env, FLAT_CONFIG, small)
     state, records = jax.jit(jax.vmap(trainer))(jax.random.split(jax.random.key(0), 2))
     per_module = np.asarray(records["eval_success"])  # (seeds, epochs, N)
@@ -151,5 +151,5 @@ def test_her_flat_runs_end_to_end_under_vmap(env):
     learner = jax.tree.map(lambda x: x[0], state.learner)
     obs, goals = jnp.zeros(env.observation_size), jnp.full((env.num_modules, 3), 0.1)
     def act(g):
-        return ddpg.policy(learner, small.ddpg, obs, jnp.int32(0), g)
+        return ddpg.policy(learner, small.actor_critic, obs, jnp.int32(0), g)
     assert not np.allclose(act(goals), act(goals.at[2].add(0.1)))

@@ -121,7 +121,7 @@ def test_learnability_protocols_train_one_module_to_their_stop_level():
             assert len(tasks.task_config(cell.task_id).modules) == 1
             assert proto.resolved_config(cell)["train"]["stop_at"] == 0.9
     small = proto.get_protocol("learnability-small").cells()[0]
-    assert small.agent.ddpg.hidden == (128, 128, 128) and small.train.batch_size == 256
+    assert small.agent.actor_critic.hidden == (128, 128, 128) and small.train.batch_size == 256
 
 
 def test_the_cli_writes_the_table_and_refuses_what_it_cannot_read(importer, tmp_path, capsys):

@@ -88,7 +88,8 @@ def test_develop_protocol_has_cube_modules_distractors_and_a_declared_test():
     assert set(proto.DEVELOP_AGENTS) <= set(p.agents) and len(p.seeds) == 10
     assert stats.min_pvalue(len(p.seeds), len(p.seeds)) < p.primary.alpha == 0.01
     assert set(p.primary.modules) == {"push0", "push1"} and p.primary.baseline == "muvfa-random"
-    assert p.learner == "small" and all(c.agent.ddpg.hidden == (128,) * 3 for c in p.cells())
+    assert p.learner == "small"
+    assert all(c.agent.actor_critic.hidden == (128,) * 3 for c in p.cells())
     tier = proto.tier_summary(p.train, len(config.modules), agents.get("curious").self_eval_p)
     # the learner-efficiency winner's ratio, and Push alone's budget to 0.9 (1.33e7) fits
     assert tier["sample_updates_per_env_step"] == pytest.approx(12.8)
@@ -357,12 +358,12 @@ def test_changing_an_added_fields_default_cannot_reuse_old_ids():
 def test_a_learner_preset_sets_every_agents_networks_and_only_its_protocols_ids():
     develop = proto.get_protocol("develop")
     cell = develop.cells(agents=("curious",))[0]
-    assert cell.agent.ddpg.hidden == (128, 128, 128)
+    assert cell.agent.actor_critic.hidden == (128, 128, 128)
     assert proto.learner_of(proto.resolved_config(cell)) == "small"
     assert proto.resolved_config(cell)["agent"]["ddpg"]["hidden"] == [128, 128, 128]
     # the same cell under the original preset: other networks, another id
     original = dataclasses.replace(cell, learner="original")
-    assert original.agent.ddpg.hidden == (256, 256, 256)
+    assert original.agent.actor_critic.hidden == (256, 256, 256)
     assert proto.trial_id(original, 0) != proto.trial_id(cell, 0)
     assert proto.LEARNER_KEY not in proto.resolved_config(original)
 
@@ -420,3 +421,21 @@ def test_seed_groups_must_split_the_protocols_seeds():
         with pytest.raises(UserError, match="do not split its seeds"):
             proto.Protocol("p", 1, "", (proto.STANDIN_TASK,), ("curious",), (0, 1, 2), smoke,
                            seed_groups=groups)
+
+
+def test_a_renamed_field_keeps_its_stored_name():
+    """Field names in an identity are data (`identity.renamed_field`): the agent's actor-critic
+    hyperparameters were the field `ddpg` when trials were first stored, and are stored so still
+    (the golden ids above are of such trials); without the declaration the key would move."""
+    from curious_bench.baselines import agents
+    from curious_bench.core import identity
+
+    agent = agents.get("curious")
+    stored = proto.jsonable(agent.to_dict())
+    assert "ddpg" in stored and "actor_critic" not in stored
+    assert stored["ddpg"] == proto.jsonable(dataclasses.asdict(agent.actor_critic))
+    (f,) = [f for f in dataclasses.fields(agent) if f.name == "actor_critic"]
+    assert identity.stored_name(f) == "ddpg"
+    plain = dataclasses.field(default=None)
+    plain.name = "actor_critic"
+    assert identity.stored_name(plain) == "actor_critic"
