@@ -28,15 +28,38 @@ from .ddpg import DDPG, ActorCriticConfig
 
 @dataclasses.dataclass(frozen=True)
 class Agent:
+    """One agent as data: everything that sets it apart from the other agents.
+
+    Frozen and hashable; `train.make_train` reads the fields and `to_dict` is the agent's part
+    of a trial's identity.
+
+    Attributes:
+        name: the registry key (`get(name)`).
+        description: one line, shown where agents are listed.
+        selector: the module selector's config (`selectors.Uniform`, `LearningProgress`, ...).
+        self_eval_p: share of rollouts that are noise-free self-evaluations, in [0, 1).
+        interest_replay: split minibatches over the per-module "moved" buffers by the
+            selector's probabilities.
+        goal_layout: "modular" (M-UVFA: module descriptor plus that module's goal) or "flat"
+            (every module's goal concatenated, no descriptor); see `goal_layouts`.
+        actor_critic: the actor-critic hyperparameters, whatever the learner; stored under its
+            first name, `ddpg`, in trial identities.
+        learner: the learner's config: DDPG, TD3 (`td3.py`), ...
+
+    Raises:
+        UserError: `self_eval_p` outside [0, 1), an unknown `goal_layout`, or `interest_replay`
+            with the flat layout (interest replay samples module i's buffer as module i, and
+            the flat layout has no module descriptor to substitute).
+    """
+
     name: str
     description: str
     selector: sel.SelectorConfig = sel.Uniform()
-    self_eval_p: float = 0.0  # share of rollouts that are noise-free self-evaluations
-    interest_replay: bool = False  # split minibatches over per-module "moved" buffers
+    self_eval_p: float = 0.0
+    interest_replay: bool = False
     goal_layout: Literal["modular", "flat"] = "modular"
-    # The actor-critic hyperparameters, whatever the learner (stored under its first name).
     actor_critic: ActorCriticConfig = renamed_field("ddpg", ActorCriticConfig())
-    learner: learners.LearnerConfig = added_field(DDPG())  # DDPG, TD3 (`td3.py`), ...
+    learner: learners.LearnerConfig = added_field(DDPG())
 
     def __post_init__(self):
         if not 0.0 <= self.self_eval_p < 1.0:
@@ -52,8 +75,12 @@ class Agent:
                              "layout (the flat layout has no module descriptor)")
 
     def to_dict(self) -> dict:
-        """JSON-ready, with the selector's and learner's kinds spelled out (part of a trial's
-        identity; the learner only when it is not DDPG, so earlier trials keep their ids)."""
+        """The agent as JSON-ready data: its part of a trial's identity.
+
+        Returns:
+            Every field under its stored name, the selector's and learner's kinds spelled
+                out; the learner only when it is not DDPG, so earlier trials keep their ids.
+        """
         out = {identity.stored_name(f): getattr(self, f.name) for f in dataclasses.fields(self)
                if identity.in_identity(self, f)}
         out = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
@@ -64,15 +91,27 @@ class Agent:
         return out
 
     def with_window(self, window: int) -> "Agent":
-        """This agent with competence window `window` in its selector, where the selector has
-        one (`LearningProgress`, `Uniform`'s records, plug-ins with a `window` field)."""
+        """This agent with another competence window in its selector.
+
+        Args:
+            window: the selector's new `window` (l: the queue holds 2l results).
+
+        Returns:
+            A copy with the selector's `window` replaced, or this agent itself when its
+                selector has no `window` field (`LearningProgress` has one, `Uniform` one for
+                its records, and so may plug-ins).
+        """
         if not any(f.name == "window" for f in dataclasses.fields(self.selector)):
             return self
         return dataclasses.replace(self, selector=dataclasses.replace(self.selector,
                                                                       window=window))
 
     def learner_ops(self) -> learners.LearnerOps:
-        """The learner's functions under this agent's hyperparameters."""
+        """Builds the agent's learner.
+
+        Returns:
+            The learner's functions under this agent's `actor_critic` hyperparameters.
+        """
         return self.learner.build(self.actor_critic)
 
 
@@ -80,19 +119,35 @@ class Agent:
 class LearnerPreset:
     """The networks and the update budget a protocol declares for every agent it runs.
 
-    `hidden` replaces each agent's actor and critic widths; `batch_size` and
-    `updates_per_episode` (DDPG updates per collected episode) are what the protocol's budget
-    must give, checked when the protocol is built. `original` changes nothing (the SPEC's
-    3 x 256, whatever batch the budget has), so every trial id from before presets existed
-    keeps its value."""
+    `original` changes nothing (the SPEC's 3 x 256, whatever batch the budget has), so every
+    trial id from before presets existed keeps its value.
+
+    Attributes:
+        name: the registry key (`learner_preset(name)`).
+        description: one line, shown where presets are listed.
+        hidden: replaces each agent's actor and critic widths; None keeps the agent's own.
+        batch_size: the minibatch size the protocol's budget must give (None: any); checked
+            when the protocol is built.
+        updates_per_episode: learner updates per collected episode the budget must give
+            (None: any); checked when the protocol is built.
+    """
 
     name: str
     description: str
-    hidden: tuple[int, ...] | None = None  # None: the agent's own widths
+    hidden: tuple[int, ...] | None = None
     batch_size: int | None = None
     updates_per_episode: float | None = None
 
     def apply(self, agent: Agent) -> Agent:
+        """Gives `agent` this preset's networks.
+
+        Args:
+            agent: the agent to change.
+
+        Returns:
+            `agent` with `hidden` as its actor and critic widths, or `agent` itself when
+                `hidden` is None.
+        """
         if self.hidden is None:
             return agent
         return dataclasses.replace(agent, actor_critic=dataclasses.replace(agent.actor_critic,
@@ -113,10 +168,26 @@ SMALL_LEARNER = _PRESETS.register("small", LearnerPreset(
 
 
 def learner_preset(name: str) -> LearnerPreset:
+    """Looks up a registered learner preset.
+
+    Args:
+        name: the preset's name ("original", "small", ...).
+
+    Returns:
+        The preset.
+
+    Raises:
+        UserError: no preset has that name (the message lists the known ones).
+    """
     return _PRESETS.get(name)
 
 
 def list_learner_presets() -> list[str]:
+    """Lists the learner presets.
+
+    Returns:
+        Every preset's name, in registration order.
+    """
     return _PRESETS.names()
 
 
@@ -125,6 +196,18 @@ SHIPPED: frozenset[str] = frozenset()  # set once the package's own agents are r
 
 
 def register(agent: Agent, *, overwrite: bool = False) -> Agent:
+    """Registers an agent under its name, so that protocols, the CLI and `get` can run it.
+
+    Args:
+        agent: the agent; registering an equal agent twice is a no-op.
+        overwrite: replace an agent already registered under that name.
+
+    Returns:
+        `agent`, so that a module can write `MY_AGENT = register(Agent(...))`.
+
+    Raises:
+        UserError: the name is taken by another agent and `overwrite` is False.
+    """
     return _AGENTS.register(agent.name, agent, overwrite=overwrite)
 
 
@@ -134,10 +217,16 @@ _plugins_loaded = False
 
 
 def load_plugins() -> None:
-    """Import agents that live outside this package, once, so that the CLI, the runner and Ray
-    workers all see them: modules named by the `curious_bench.agents` entry-point group of any
-    installed package, and by $CURIOUS_BENCH_AGENT_MODULES. Importing a module registers its
-    agents (it calls `register`)."""
+    """Imports the agents that live outside this package, once.
+
+    So the CLI, the runner and Ray workers all see them. The modules are those named by the
+    `curious_bench.agents` entry-point group of any installed package, then by
+    $CURIOUS_BENCH_AGENT_MODULES (comma-separated); importing a module registers its agents
+    (it calls `register`).
+
+    Raises:
+        UserError: a module cannot be imported, or registers an agent under a taken name.
+    """
     global _plugins_loaded
     if _plugins_loaded:
         return
@@ -160,18 +249,37 @@ def load_plugins() -> None:
 
 
 def get(name: str) -> Agent:
+    """Looks up a registered agent, plug-ins included (`load_plugins`).
+
+    Args:
+        name: the agent's name ("curious", "muvfa-random", "her-flat", ...).
+
+    Returns:
+        The agent.
+
+    Raises:
+        UserError: no agent has that name (the message lists the known ones).
+    """
     load_plugins()
     return _AGENTS.get(name)
 
 
 def mark_shipped() -> None:
-    """Called by the package once it has registered its own agents: every agent registered
-    later (a plug-in, a script's own) is the user's (`protocol` runs those everywhere)."""
+    """Marks every agent registered so far as shipped (sets `SHIPPED`).
+
+    Called by the package once it has registered its own agents: every agent registered later
+    (a plug-in, a script's own) is the user's, and `protocol` runs those everywhere.
+    """
     global SHIPPED
     SHIPPED = frozenset(_AGENTS)
 
 
 def list_agents() -> list[str]:
+    """Lists the registered agents, plug-ins included (`load_plugins`).
+
+    Returns:
+        Every agent's name, in registration order.
+    """
     load_plugins()
     return _AGENTS.names()
 

@@ -27,12 +27,14 @@ from curious_bench.core.identity import type_name
 class LearnerOps:
     """Pure, jittable functions of one learner (closed over its hyperparameters).
 
-    init(key, obs_size, num_modules, action_size, layout) -> state
-    act(state, obs, module, goal) -> action          noise-free (evaluation) action in [-1, 1]
-    explore(key, action) -> action                   the exploration rollouts' noisy action
-    update(state, batch, key) -> (state, metrics)    one gradient step on a `replay.Transitions`
-                                                     minibatch; metrics: scalars (losses, Q)
-    end_cycle(state) -> state                        once per cycle, after its updates (targets)
+    Attributes:
+        init: `init(key, obs_size, num_modules, action_size, layout) -> state`.
+        act: `act(state, obs, module, goal) -> action`, the noise-free (evaluation) action in
+            [-1, 1].
+        explore: `explore(key, action) -> action`, the exploration rollouts' noisy action.
+        update: `update(state, batch, key) -> (state, metrics)`, one gradient step on a
+            `replay.Transitions` minibatch; metrics are scalars (losses, Q).
+        end_cycle: `end_cycle(state) -> state`, once per cycle, after its updates (targets).
     """
 
     init: Callable[..., Any]
@@ -42,11 +44,19 @@ class LearnerOps:
     end_cycle: Callable[[Any], Any]
 
     def make_policy(self, state, obs_offset: jax.Array | None = None):
-        """`policy(obs, module, goals, key=None, noisy=False) -> action`: what the agent does
-        given what the env shows it (`goals`: every module's goal, (N, 3); the state's layout
-        picks what the networks see). `noisy` is a Python bool or a traced () bool; `obs_offset`
-        is added to the observation first (a perturbed sensor). The one policy used by rollouts,
-        evaluation, render and the Gymnasium side."""
+        """What the agent does given what the env shows it.
+
+        The one policy used by rollouts, evaluation, render and the Gymnasium side.
+
+        Args:
+            state (Any): the learner's state; its layout picks what the networks see.
+            obs_offset: added to the observation first (a perturbed sensor), or None.
+
+        Returns:
+            (Callable): `policy(obs, module, goals, key=None, noisy=False) -> action`, with
+                `goals` every module's goal, (N, 3), and `noisy` a Python bool or a traced ()
+                bool.
+        """
 
         def policy(obs, module, goals, key=None, noisy=False):
             if obs_offset is not None:
@@ -62,9 +72,25 @@ class LearnerOps:
 class LearnerConfig(Protocol):
     """A learner as agent data: frozen, hashable and JSON-able (part of a trial's identity)."""
 
-    def build(self, hp) -> LearnerOps: ...
+    def build(self, hp) -> LearnerOps:
+        """Builds the learner's functions.
+
+        Args:
+            hp (ddpg.ActorCriticConfig): the agent's shared actor-critic hyperparameters.
+
+        Returns:
+            The learner's functions, closed over `hp` and the config's own fields.
+        """
+        ...
 
 
 def to_dict(config: LearnerConfig) -> dict:
-    """JSON-ready, with the learner's kind spelled out."""
+    """A learner config as JSON-ready data.
+
+    Args:
+        config: the learner's config.
+
+    Returns:
+        Its fields, with the learner's kind spelled out (`kind`).
+    """
     return {"kind": type_name(config), **dataclasses.asdict(config)}

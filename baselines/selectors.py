@@ -40,9 +40,19 @@ EPSILON = 0.4  # share of uniform selection mixed into p_LP
 
 
 class ModuleSelector(NamedTuple):
+    """A built selector: four pure functions over a pytree state (see the module docstring).
+
+    Attributes:
+        init: `init(num_modules) -> state`.
+        probs: `probs(state) -> (N,)` selection probabilities.
+        update: `update(state, module, success, mask=None) -> state`: B rollouts' final-step
+            successes; only those with mask True count (None: all).
+        diagnostics: `diagnostics(state) -> {"competence": (N,), "lp": (N,)}`.
+    """
+
     init: Callable[[int], Any]
     probs: Callable[[Any], jax.Array]
-    update: Callable[..., Any]  # (state, module, success, mask=None) -> state
+    update: Callable[..., Any]
     diagnostics: Callable[[Any], dict]
 
 
@@ -50,15 +60,35 @@ class ModuleSelector(NamedTuple):
 
 @struct.dataclass
 class CompetenceQueues:
-    results: jax.Array  # (N, 2l) float32, circular: result k of module i sits at slot k % 2l
-    count: jax.Array  # (N,) int32: results ever pushed (the queue size is min(count, 2l))
+    """Each module's newest 2l self-evaluation results, as fixed-size circular arrays.
+
+    Attributes:
+        results: (N, 2l) float32, circular: result k of module i sits at slot k % 2l.
+        count: (N,) int32, results ever pushed (the queue size is min(count, 2l)).
+    """
+
+    results: jax.Array
+    count: jax.Array
 
     @property
     def window(self) -> int:
+        """l, the competence window: half the queue's capacity."""
         return self.results.shape[1] // 2
 
 
 def queues_init(num_modules: int, window: int = WINDOW) -> CompetenceQueues:
+    """Empty competence queues.
+
+    Args:
+        num_modules: N.
+        window: l; each queue holds 2l results.
+
+    Returns:
+        N empty queues of capacity 2l.
+
+    Raises:
+        ValueError: `num_modules` or `window` below 1.
+    """
     if num_modules < 1 or window < 1:
         raise ValueError(f"need num_modules >= 1 and window >= 1, got {num_modules}, {window}")
     return CompetenceQueues(jnp.zeros((num_modules, 2 * window), jnp.float32),
@@ -66,7 +96,18 @@ def queues_init(num_modules: int, window: int = WINDOW) -> CompetenceQueues:
 
 
 def queues_push(queues: CompetenceQueues, module, success, mask=None) -> CompetenceQueues:
-    """Push results in batch order (a module may appear several times in one batch)."""
+    """Pushes results in batch order (a module may appear several times in one batch).
+
+    Args:
+        queues: the queues.
+        module (jax.Array): (B,) module ids.
+        success (jax.Array): (B,) final-step successes.
+        mask (jax.Array | None): (B,) bool, only results with mask True are pushed; None
+            pushes all.
+
+    Returns:
+        The queues with the results pushed.
+    """
     module = jnp.asarray(module, jnp.int32).reshape(-1)
     success = jnp.asarray(success, jnp.float32).reshape(-1)
     mask = jnp.ones(module.shape, bool) if mask is None else jnp.asarray(mask, bool).reshape(-1)
@@ -82,7 +123,17 @@ def queues_push(queues: CompetenceQueues, module, success, mask=None) -> Compete
 
 
 def competence_and_lp(queues: CompetenceQueues) -> tuple[jax.Array, jax.Array]:
-    """(N,) competence and (N,) |LP| from each module's newest 2w results."""
+    """Competence and learning progress from each module's newest 2w results.
+
+    With w = min(size // 2, l): C = mean of the newest w results, LP = |mean(newest w) -
+    mean(the w before)|; both 0 while a module has fewer than 2 results.
+
+    Args:
+        queues: the queues.
+
+    Returns:
+        (N,) competence C and (N,) |LP|.
+    """
     capacity = queues.results.shape[1]
     size = jnp.minimum(queues.count, capacity)
     w = jnp.minimum(size // 2, queues.window)[:, None]
@@ -101,7 +152,15 @@ def _diagnostics(queues: CompetenceQueues) -> dict:
 
 
 def eps_mixture(scores: jax.Array, eps) -> jax.Array:
-    """eps/N + (1 - eps) * scores / sum(scores); uniform while every score is 0."""
+    """Mixes scores with uniform: eps/N + (1 - eps) * scores / sum(scores).
+
+    Args:
+        scores: (..., N) non-negative scores.
+        eps (float | jax.Array): the uniform share.
+
+    Returns:
+        (..., N) probabilities; uniform while every score is 0.
+    """
     return _mixture(scores, eps / scores.shape[-1], 1.0 - eps)
 
 
@@ -122,14 +181,25 @@ def _mixture(scores: jax.Array, floor, share) -> jax.Array:
 
 @struct.dataclass
 class MixtureState:
-    """A score-mixture selector's state: the competence queues, and the numbers that make it
-    uniform, CURIOUS or inverse-competence. They are data, not constants of the program, so
-    agents that differ only in them run one compiled training program (`program_functions`)."""
+    """A score-mixture selector's state: the competence queues and the mixture's numbers.
+
+    The numbers, which make it uniform, CURIOUS or inverse-competence, are data, not constants
+    of the program, so agents that differ only in them run one compiled training program
+    (`program_functions`).
+
+    Attributes:
+        queues: the competence queues.
+        lp_weight: () float32; score_i = lp_weight |LP_i| + gap_weight (1 - C_i).
+        gap_weight: () float32.
+        floor: () float32, eps / N: every module's share before the scores.
+        share: () float32, 1 - eps: the share split in proportion to the scores.
+    """
+
     queues: CompetenceQueues
-    lp_weight: jax.Array  # () float32: score_i = lp_weight |LP_i| + gap_weight (1 - C_i)
-    gap_weight: jax.Array  # () float32
-    floor: jax.Array  # () float32: eps / N, every module's share before the scores
-    share: jax.Array  # () float32: 1 - eps, the share split in proportion to the scores
+    lp_weight: jax.Array
+    gap_weight: jax.Array
+    floor: jax.Array
+    share: jax.Array
 
 
 def _mixture_init(num_modules: int, *, window: int, lp_weight: float, gap_weight: float,
@@ -156,33 +226,69 @@ def _mixture_diagnostics(state: MixtureState) -> dict:
 
 def score_mixture(window: int = WINDOW, *, lp_weight: float = 0.0, gap_weight: float = 0.0,
                   eps: float = 1.0) -> ModuleSelector:
-    """p(M_i) = eps/N + (1 - eps) s_i / sum_j s_j with s_i = lp_weight |LP_i| + gap_weight
+    """A selector that mixes learning progress and competence gap with uniform.
+
+    p(M_i) = eps/N + (1 - eps) s_i / sum_j s_j with s_i = lp_weight |LP_i| + gap_weight
     (1 - C_i), from the competence queues; uniform while every s_i is 0. Its functions are the
     same objects whatever the weights (only `init` differs), which is how the runner knows that
-    two such agents share a compiled program."""
+    two such agents share a compiled program.
+
+    Args:
+        window: l, the competence window.
+        lp_weight: weight of |LP_i| in s_i.
+        gap_weight: weight of 1 - C_i in s_i.
+        eps: the uniform share.
+
+    Returns:
+        The selector's functions.
+    """
     init = functools.partial(_mixture_init, window=window, lp_weight=lp_weight,
                              gap_weight=gap_weight, eps=eps)
     return ModuleSelector(init, _mixture_probs, _mixture_update, _mixture_diagnostics)
 
 
 def program_functions(selector: ModuleSelector) -> tuple:
-    """What of a built selector the compiled training program depends on: its functions other
-    than `init` (whose output enters the program as data). Selectors built by `score_mixture`
-    all give the same; a selector whose functions are closures made per build gives its own."""
+    """What of a built selector the compiled training program depends on.
+
+    Selectors built by `score_mixture` all give the same; a selector whose functions are
+    closures made per build gives its own.
+
+    Args:
+        selector: the built selector.
+
+    Returns:
+        Its functions other than `init` (whose output enters the program as data).
+    """
     return selector.probs, selector.update, selector.diagnostics
 
 
 # ---- the selectors -------------------------------------------------------------------------
 
 def uniform(window: int = WINDOW) -> ModuleSelector:
-    """Every module equally often (M-UVFA with random module selection): the score mixture with
-    eps = 1. It still keeps the competence queues so its runs record competence and LP like
-    CURIOUS's."""
+    """Every module equally often (M-UVFA with random module selection).
+
+    The score mixture with eps = 1; it still keeps the competence queues, so its runs record
+    competence and LP like CURIOUS's.
+
+    Args:
+        window: l, the competence window (for the records only).
+
+    Returns:
+        The selector's functions.
+    """
     return score_mixture(window, eps=1.0)
 
 
 def learning_progress(window: int = WINDOW, eps: float = EPSILON) -> ModuleSelector:
-    """CURIOUS: p(M_i) = eps/N + (1 - eps) |LP_i| / sum_j |LP_j| (SPEC section 2)."""
+    """CURIOUS's selector: p(M_i) = eps/N + (1 - eps) |LP_i| / sum_j |LP_j| (SPEC section 2).
+
+    Args:
+        window: l, the competence window.
+        eps: the uniform share.
+
+    Returns:
+        The selector's functions.
+    """
     return score_mixture(window, lp_weight=1.0, eps=eps)
 
 
@@ -196,20 +302,38 @@ def _check_window_eps(window: int, eps: float | None = None):
 @named("Uniform")
 @dataclasses.dataclass(frozen=True)
 class Uniform:
-    """Selector config (hashable, JSON-able); `build()` gives the pure functions."""
-    window: int = WINDOW  # competence window, for the records only
+    """The uniform selector's config (hashable, JSON-able); `build()` gives its functions.
+
+    Attributes:
+        window: l, the competence window, for the records only.
+
+    Raises:
+        UserError: `window` below 1.
+    """
+
+    window: int = WINDOW
 
     def __post_init__(self):
         _check_window_eps(self.window)
 
     def build(self) -> ModuleSelector:
+        """Returns `uniform(window)`."""
         return uniform(self.window)
 
 
 @named("LearningProgress")
 @dataclasses.dataclass(frozen=True)
 class LearningProgress:
-    """CURIOUS's learning-progress selector: window l, queue 2l, eps-uniform mixture."""
+    """CURIOUS's learning-progress selector's config: window l, queue 2l, eps-uniform mixture.
+
+    Attributes:
+        window: l, the competence window (the queue holds 2l results).
+        eps: share of uniform selection mixed into p_LP, in [0, 1].
+
+    Raises:
+        UserError: `window` below 1 or `eps` outside [0, 1].
+    """
+
     window: int = WINDOW
     eps: float = EPSILON
 
@@ -217,6 +341,7 @@ class LearningProgress:
         _check_window_eps(self.window, self.eps)
 
     def build(self) -> ModuleSelector:
+        """Returns `learning_progress(window, eps)`."""
         return learning_progress(self.window, self.eps)
 
 
@@ -224,16 +349,39 @@ SelectorConfig = Any  # any frozen dataclass with `build() -> ModuleSelector`
 
 
 def select(selector: ModuleSelector, state, key: jax.Array, n: int) -> jax.Array:
-    """(n,) module ids drawn independently from the selector's probabilities."""
+    """Draws modules from the selector's probabilities.
+
+    Args:
+        selector: the selector's functions.
+        state (Any): its state.
+        key: PRNG key.
+        n: how many.
+
+    Returns:
+        (n,) module ids, drawn independently.
+    """
     p = selector.probs(state)
     return jax.random.choice(key, p.shape[0], (n,), p=p)
 
 
 def minibatch_split(probs: jax.Array, n: int) -> jax.Array:
-    """(n,) module ids, sorted: module i gets floor(n p_i) slots (prioritized interest replay),
-    and the n - sum floor(n p_i) leftover slots go one each to the modules with the largest
-    remainders n p_i - floor(n p_i) (ties: lower module id first; Hamilton's method). So the
-    split is deterministic, sums to n and is the integer split closest to n p."""
+    """Splits a minibatch's n slots over modules by `probs` (prioritized interest replay).
+
+    Module i gets floor(n p_i) slots, and the n - sum floor(n p_i) leftover slots go one each
+    to the modules with the largest remainders n p_i - floor(n p_i) (ties: lower module id
+    first; Hamilton's method). So the split is deterministic, sums to n and is the integer
+    split closest to n p.
+
+    Args:
+        probs: (N,) module probabilities p.
+        n: the minibatch size.
+
+    Returns:
+        (n,) int32 module ids, sorted.
+
+    Raises:
+        ValueError: `n` below 1.
+    """
     if n < 1:
         raise ValueError(f"minibatch size must be >= 1, got {n}")
     exact = probs * n

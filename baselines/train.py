@@ -42,8 +42,30 @@ def _budget(default: int, help: str):
 @named("TrainConfig")
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    """A training budget. Validated here, the one place: a bad value raises `UserError`
-    (one line at the CLI), whoever built it."""
+    """A training budget.
+
+    Validated here, the one place, whoever built it; each field's `help` metadata is the text
+    of its CLI override (`--n-envs`, ...).
+
+    Attributes:
+        n_envs: exploration rollouts per cycle (Baselines: rollout_batch_size per worker).
+        n_epochs: epochs.
+        cycles_per_epoch: cycles per epoch.
+        n_updates: learner updates per cycle.
+        batch_size: the minibatch size (must fit in the buffer's transitions).
+        buffer_episodes: the replay buffer in episodes (20 000: 1e6 transitions at T = 50, as
+            Baselines); at least one cycle's `n_envs`.
+        n_eval: noise-free evaluation episodes per epoch, spread evenly over the achievable
+            modules.
+        her_k: HER 'future' ratio, relabel probability 1 - 1/(1+k); 0 is no relabelling.
+        stop_at: end a seed's trial once its mean eval success has reached this level in two
+            epochs in a row (one evaluation is noisy; the second shows it held); added for the
+            learnability protocols; None, as every earlier trial, runs all `n_epochs`.
+
+    Raises:
+        UserError: a count below 1, a negative `her_k`, `stop_at` outside (0, 1], or
+            `buffer_episodes` < `n_envs` (one line at the CLI).
+    """
 
     n_envs: int = _budget(2, "exploration rollouts per cycle (Baselines: rollout_batch_size per "
                              "worker)")
@@ -56,7 +78,6 @@ class TrainConfig:
     n_eval: int = _budget(10, "noise-free evaluation episodes per epoch, spread evenly over "
                               "the achievable modules")
     her_k: int = _budget(4, "HER 'future' ratio: relabel probability 1 - 1/(1+k)")
-    # Added for the learnability protocols; None (every earlier trial) runs all n_epochs.
     stop_at: float | None = added_field(
         None, help="end a seed's trial once its mean eval success has reached this level in "
         "two epochs in a row (one evaluation is noisy; the second shows it held); the cell "
@@ -79,12 +100,23 @@ class TrainConfig:
 @named("SensorPerturbation")
 @dataclasses.dataclass(frozen=True)
 class SensorPerturbation:
-    """A sensory failure (SPEC §4 finding 5; the original perturbed one module's outcome
-    observations at epoch 250): once `after_epochs` epochs are done, the agent perceives the
-    outcome entity of module `module` (a module name of the task) shifted by `offset` metres,
-    in every rollout and evaluation from then on. Only observations change: the true state,
-    rewards, success and the outcomes HER relabels with stay true, so the module's competence
-    drops until the agent relearns it through its faulty sensor."""
+    """A sensory failure: one module's outcome entity seen shifted, from an epoch on.
+
+    SPEC §4 finding 5 (the original perturbed one module's outcome observations at epoch 250).
+    Only observations change: the true state, rewards, success and the outcomes HER relabels
+    with stay true, so the module's competence drops until the agent relearns it through its
+    faulty sensor.
+
+    Attributes:
+        module: the module whose outcome entity is perceived shifted (a module name of the
+            task).
+        after_epochs: epochs done before the shift applies, to every rollout and evaluation
+            from then on.
+        offset: the shift in metres, (x, y, z).
+
+    Raises:
+        UserError: a negative `after_epochs`, or an `offset` without 3 coordinates.
+    """
 
     module: str
     after_epochs: int
@@ -97,7 +129,17 @@ class SensorPerturbation:
             raise UserError(f"perturbation offset must have 3 coordinates, got {self.offset}")
 
     def module_index(self, module_names) -> int:
-        """Where `module` is among a task's modules; a one-line error when it is not there."""
+        """Finds `module` among a task's modules.
+
+        Args:
+            module_names (Iterable[str]): the task's module names, in order.
+
+        Returns:
+            The index of `module` in `module_names`.
+
+        Raises:
+            UserError: the task has no such module (the message lists its modules).
+        """
         names = list(module_names)
         if self.module not in names:
             raise UserError(f"perturbation names module {self.module!r}; the task's modules: "
@@ -105,24 +147,55 @@ class SensorPerturbation:
         return names.index(self.module)
 
     def obs_offset(self, env) -> np.ndarray:
+        """The perturbation as a vector to add to `env`'s observations.
+
+        Args:
+            env (ModularEnv): the task (its `sensor_offset` maps the shift to observation
+                dims).
+
+        Returns:
+            (obs_size,) vector that shifts the module's outcome entity by `offset`.
+        """
         return env.sensor_offset(self.module_index(env.config.module_names), self.offset)
 
 
 @struct.dataclass
 class TrainState:
-    learner: Any  # the learner's state (`ddpg.Learner`, `td3.TD3State`, ...)
+    """Everything a run carries from epoch to epoch: `Trainer.run` resumes from it.
+
+    Attributes:
+        learner: the learner's state (`ddpg.Learner`, `td3.TD3State`, ...).
+        buffer: the replay buffer.
+        selector: the module selector's state.
+        key: the run's PRNG key.
+        epoch: () int32, epochs completed, so a resumed run counts env steps on.
+    """
+
+    learner: Any
     buffer: replay.ReplayBuffer
     selector: Any
     key: jax.Array
-    epoch: jax.Array  # () int32: epochs completed, so a resumed run counts env steps on
+    epoch: jax.Array
 
 
 def rollout(env, learner, ops: learners.LearnerOps, key: jax.Array,
             module: jax.Array, noisy, obs_offset: jax.Array | None = None
             ) -> tuple[replay.Episodes, jax.Array]:
-    """One episode of `module`; returns it (no leading axis) and its final-step success.
-    `noisy`: a Python bool, or a traced () bool (self-evaluation rollouts are noise-free).
-    `obs_offset`: added to every observation the agent perceives (and stores), or None."""
+    """Rolls out one episode of `module`.
+
+    Args:
+        env (ModularEnv): the task.
+        learner (Any): the learner's state.
+        ops: the learner's functions.
+        key: PRNG key for the reset and the exploration noise.
+        module: () int32, the module the episode practises.
+        noisy (bool | jax.Array): exploration noise on; a Python bool or a traced () bool
+            (self-evaluation rollouts are noise-free).
+        obs_offset: added to every observation the agent perceives (and stores), or None.
+
+    Returns:
+        The episode (no leading axis) and its final-step success.
+    """
     reset_key, noise_key = jax.random.split(key)
     first = env.reset(reset_key, module)
     perceive = (lambda obs: obs) if obs_offset is None else (lambda obs: obs + obs_offset)
@@ -154,8 +227,22 @@ def _episode(env, ops: learners.LearnerOps):
 
 
 def rollouts(env, learner, ops, key, modules, noisy, obs_offset=None):
-    """`noisy`: a Python bool for all rollouts, or a (B,) bool array, one flag per rollout
-    (passed on as data either way, so every call shares `_episode`'s trace)."""
+    """Rolls out one episode per entry of `modules`, vmapped.
+
+    Args:
+        env (ModularEnv): the task.
+        learner (Any): the learner's state.
+        ops (learners.LearnerOps): the learner's functions.
+        key (jax.Array): PRNG key, split over the rollouts.
+        modules (jax.Array): (B,) int32 modules, one per rollout.
+        noisy (bool | jax.Array): a Python bool for all rollouts, or a (B,) bool array, one
+            flag per rollout; passed on as data either way, so every call shares one trace.
+        obs_offset (jax.Array | None): added to every perceived observation, or None.
+
+    Returns:
+        (tuple[replay.Episodes, jax.Array]): the B episodes and their (B,) final-step
+            successes.
+    """
     keys = jax.random.split(key, modules.shape[0])
     noisy = jnp.broadcast_to(jnp.asarray(noisy, bool), modules.shape)
     return jax.vmap(_episode(env, ops), in_axes=(None, 0, 0, 0, None))(
@@ -164,10 +251,23 @@ def rollouts(env, learner, ops, key, modules, noisy, obs_offset=None):
 
 def plan_rollouts(selector: sel.ModuleSelector, selector_state, key: jax.Array, n: int,
                   self_eval_p: float, num_modules: int) -> tuple[jax.Array, jax.Array]:
-    """(n,) modules and (n,) self-evaluation flags for one cycle (Algorithm 1 of the appendix):
-    each rollout is, with probability `self_eval_p`, a noise-free self-evaluation of a module
+    """Plans one cycle's rollouts (Algorithm 1 of the appendix).
+
+    Each rollout is, with probability `self_eval_p`, a noise-free self-evaluation of a module
     drawn uniformly over all N modules (distractors included, so every module's competence is
-    measured); otherwise an exploration rollout of a module drawn from the selector."""
+    measured); otherwise an exploration rollout of a module drawn from the selector.
+
+    Args:
+        selector: the selector's functions.
+        selector_state (Any): its state.
+        key: PRNG key.
+        n: rollouts in the cycle.
+        self_eval_p: probability that a rollout is a self-evaluation.
+        num_modules: N, the task's module count.
+
+    Returns:
+        (n,) int32 modules and (n,) bool self-evaluation flags.
+    """
     eval_key, uniform_key, select_key = jax.random.split(key, 3)
     self_eval = jax.random.uniform(eval_key, (n,)) < self_eval_p
     uniform_modules = jax.random.randint(uniform_key, (n,), 0, num_modules)
@@ -177,7 +277,19 @@ def plan_rollouts(selector: sel.ModuleSelector, selector_state, key: jax.Array, 
 
 def update_normaliser(learner, env, config: TrainConfig, episodes: replay.Episodes,
                       key: jax.Array):
-    """As Baselines: statistics of HER-relabelled transitions drawn from the new episodes only."""
+    """Updates the input normaliser from a cycle's new episodes, as Baselines.
+
+    Args:
+        learner (Any): the learner's state.
+        env (ModularEnv): the task (its `compute_reward` scores relabelled goals).
+        config: the budget (`her_k` sets the relabel probability).
+        episodes: the cycle's new episodes only.
+        key: PRNG key for sampling and relabelling.
+
+    Returns:
+        (Any): the learner's state with `norm` updated from HER-relabelled transitions drawn
+            from `episodes`.
+    """
     n = episodes.module.shape[0]
     fresh = replay.ReplayBuffer(episodes, jnp.zeros((), jnp.int32), jnp.asarray(n, jnp.int32))
     batch = learner.layout.sample(fresh, key, n * episodes.horizon, env.compute_reward,
@@ -198,6 +310,13 @@ def interest_sampler(probs: jax.Array, batch_size: int) -> dict:
     drawn while a module's buffer is non-empty: no module has any outcome change to learn
     from in them. While module i's buffer is empty, its slots fall back to uniform over all
     stored episodes (still as module i), so the batch keeps its size and the split its shares.
+
+    Args:
+        probs: (N,) module probabilities p (the selector's).
+        batch_size: N_mb, the minibatch size.
+
+    Returns:
+        `train_module` and `weight_row`: the (batch_size,) module each slot is trained as.
     """
     train_module = sel.minibatch_split(probs, batch_size)
     return dict(train_module=train_module, weight_row=train_module)
@@ -205,10 +324,26 @@ def interest_sampler(probs: jax.Array, batch_size: int) -> dict:
 
 def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key,
           module_probs: jax.Array | None = None, ops: learners.LearnerOps | None = None):
-    """n_updates learner steps on minibatches from the buffer, then the learner's end of cycle
-    (one Polyak target update).
-    With `agent.interest_replay`, minibatches are split over module buffers by `module_probs`
-    (the selector's probabilities); otherwise each transition keeps its episode's module."""
+    """Runs one cycle's learner updates.
+
+    `config.n_updates` learner steps on minibatches from the buffer, then the learner's end of
+    cycle (one Polyak target update).
+
+    Args:
+        learner (Any): the learner's state.
+        buffer (replay.ReplayBuffer): the replay buffer.
+        env (ModularEnv): the task (its `compute_reward` scores relabelled goals).
+        config: the budget (`n_updates`, `batch_size`, `her_k`).
+        agent: the agent; with `agent.interest_replay`, minibatches are split over module
+            buffers by `module_probs`, otherwise each transition keeps its episode's module.
+        key (jax.Array): PRNG key, split over the updates.
+        module_probs: (N,) the selector's probabilities; used only with interest replay.
+        ops: the learner's functions (None: `agent.learner_ops()`).
+
+    Returns:
+        (tuple[Any, dict]): the learner's state and the updates' metrics, each averaged over
+            the cycle.
+    """
     ops = ops or agent.learner_ops()
     interest = {}
     if agent.interest_replay:
@@ -225,23 +360,55 @@ def learn(learner, buffer, env, config: TrainConfig, agent: agents.Agent, key,
 
 
 def all_finite(tree) -> jax.Array:
-    """() bool: every floating-point leaf of `tree` is finite (no NaN or inf)."""
+    """Checks a pytree for divergence.
+
+    Args:
+        tree (Any): any pytree.
+
+    Returns:
+        () bool, True when every floating-point leaf is finite (no NaN or inf).
+    """
     leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)
               if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)]
     return jnp.all(jnp.stack(leaves)) if leaves else jnp.asarray(True)
 
 
 def eval_modules(env, n_eval: int) -> np.ndarray:
-    """Round-robin over achievable modules: balanced per-module counts (goals stay random)."""
+    """The modules of an epoch's evaluation episodes.
+
+    Round-robin over the achievable modules, so per-module counts are balanced (goals stay
+    random).
+
+    Args:
+        env (ModularEnv): the task.
+        n_eval: evaluation episodes.
+
+    Returns:
+        (n_eval,) int32 module ids.
+    """
     achievable = np.flatnonzero(np.asarray(env.modules.achievable))
     return achievable[np.arange(n_eval) % achievable.size].astype(np.int32)
 
 
 def evaluate(env, learner, config: TrainConfig, ops: learners.LearnerOps, key,
              obs_offset=None) -> dict:
-    """Noise-free success per module (NaN where not evaluated) and its mean over achievable ones.
-    These episodes are never stored. An episode for module i succeeds when module i's final-step
-    constraint holds; a flat-HER policy is given all modules' goals (see `goal_layouts`)."""
+    """The external evaluation: noise-free episodes, never stored, never fed to the selector.
+
+    An episode for module i succeeds when module i's final-step constraint holds; a flat-HER
+    policy is given all modules' goals (see `goal_layouts`).
+
+    Args:
+        env (ModularEnv): the task.
+        learner (Any): the learner's state.
+        config: the budget (`n_eval` episodes, over `eval_modules`).
+        ops: the learner's functions.
+        key (jax.Array): PRNG key.
+        obs_offset (jax.Array | None): added to every perceived observation, or None.
+
+    Returns:
+        `eval_success`, (N,) success per module (NaN where not evaluated), and
+            `eval_success_mean`, its mean over the evaluated (achievable) modules.
+    """
     modules = jnp.asarray(eval_modules(env, config.n_eval))
     _, success = rollouts(env, learner, ops, key, modules, noisy=False, obs_offset=obs_offset)
     one_hot = jax.nn.one_hot(modules, env.num_modules)
@@ -251,7 +418,14 @@ def evaluate(env, learner, config: TrainConfig, ops: learners.LearnerOps, key,
 
 
 class Trainer:
-    """The training program of one (task, agent, budget); every method is pure and jittable."""
+    """The training program of one (task, agent, budget); every method is pure and jittable.
+
+    Args:
+        env (ModularEnv): the task.
+        config: the budget.
+        agent: the agent.
+        perturbation: a sensory failure to apply during the run, or None.
+    """
 
     def __init__(self, env, config: TrainConfig, agent: agents.Agent,
                  perturbation: SensorPerturbation | None = None):
@@ -262,30 +436,59 @@ class Trainer:
         self._offset = None if perturbation is None else jnp.asarray(perturbation.obs_offset(env))
 
     def program_identity(self) -> tuple:
-        """Everything of this trainer that `run` bakes into its program, on top of the env and
-        the state's shapes: the budget (but not `n_epochs` or `stop_at`, which only the harness
-        reads), the agent's fields that shape the loop (not its name, description or selector
-        config), the selector's functions and the perturbation. Trainers with equal identity on
-        the same env trace the same program, so a runner may compile it once for all of them:
-        e.g. curious, muvfa-random and inverse-competence, whose selectors differ only in data."""
+        """What `run` bakes into its program, on top of the env and the state's shapes.
+
+        Trainers with equal identity on the same env trace the same program, so a runner may
+        compile it once for all of them: e.g. curious, muvfa-random and inverse-competence,
+        whose selectors differ only in data.
+
+        Returns:
+            The budget (but not `n_epochs` or `stop_at`, which only the harness reads), the
+                agent's fields that shape the loop (not its name, description or selector
+                config), the selector's functions and the perturbation.
+        """
         loop = dataclasses.replace(self.agent, name="", description="", selector=None)
         return (dataclasses.replace(self.config, n_epochs=1, stop_at=None), loop,
                 sel.program_functions(self.selector), self.perturbation)
 
     def obs_offset(self, epochs_done: jax.Array) -> jax.Array | None:
-        """What the agent's sensors add to observations after `epochs_done` epochs (None: no
-        perturbation in this run, and then no op in the program either)."""
+        """What the agent's sensors add to observations.
+
+        Args:
+            epochs_done: () int32, epochs completed.
+
+        Returns:
+            The perturbation's offset once it applies, zeros before; None when the run has no
+                perturbation (and then no op in the program either).
+        """
         if self._offset is None:
             return None
         active = epochs_done >= self.perturbation.after_epochs
         return jnp.where(active, self._offset, jnp.zeros_like(self._offset))
 
     def init(self, key: jax.Array) -> TrainState:
+        """A fresh run's state.
+
+        Args:
+            key: PRNG key of the run (one seed).
+
+        Returns:
+            Initial learner, empty buffer, the selector's initial state, epoch 0.
+        """
         return self.init_with(key, self.selector.init(self.env.num_modules))
 
     def init_with(self, key: jax.Array, selector_state) -> TrainState:
-        """`init` with the selector's initial state given, as data: trainers of equal
-        `program_identity` then share one compiled init too (the runner's)."""
+        """`init` with the selector's initial state given, as data.
+
+        Trainers of equal `program_identity` then share one compiled init too (the runner's).
+
+        Args:
+            key: PRNG key of the run (one seed).
+            selector_state (Any): the selector's initial state.
+
+        Returns:
+            Initial learner, empty buffer, `selector_state`, epoch 0.
+        """
         env, config, agent = self.env, self.config, self.agent
         learner_key, key = jax.random.split(key)
         learner = self.learner.init(learner_key, env.observation_size, env.num_modules,
@@ -295,6 +498,7 @@ class Trainer:
         return TrainState(learner, buffer, selector_state, key, jnp.zeros((), jnp.int32))
 
     def cycle(self, state: TrainState, _):
+        """One cycle, as a `lax.scan` body: collect, update the selector, store, learn."""
         env, config, agent, selector = self.env, self.config, self.agent, self.selector
         key, module_key, collect_key, norm_key, learn_key = jax.random.split(state.key, 5)
         modules, self_eval = plan_rollouts(selector, state.selector, module_key, config.n_envs,
@@ -313,6 +517,7 @@ class Trainer:
                              key=key), metrics
 
     def epoch(self, state: TrainState, _):
+        """One epoch, as a `lax.scan` body: `cycles_per_epoch` cycles, then the evaluation."""
         state, metrics = jax.lax.scan(self.cycle, state, None, self.config.cycles_per_epoch)
         key, eval_key = jax.random.split(state.key)
         records = jax.tree.map(jnp.mean, metrics)
@@ -334,16 +539,43 @@ class Trainer:
         return self.config.cycles_per_epoch * self.config.n_envs
 
     def run(self, state: TrainState, n_epochs: int):
-        """`n_epochs` more epochs from `state` (a static count); records have leading axis
-        n_epochs."""
+        """Trains `n_epochs` more epochs from `state`; resumable (a epochs, then b, is a + b).
+
+        Args:
+            state: where the run is (`init`'s, or an earlier `run`'s).
+            n_epochs: epochs to run, a static count.
+
+        Returns:
+            (tuple[TrainState, dict]): the state after them, and their records (leading axis
+                n_epochs).
+        """
         return jax.lax.scan(self.epoch, state, None, n_epochs)
 
     def __call__(self, key: jax.Array):
+        """`init`, then `config.n_epochs` epochs: one seed's whole run.
+
+        Args:
+            key: PRNG key of the run; `jax.jit(jax.vmap(trainer))(keys)` runs several seeds in
+                one compile.
+
+        Returns:
+            (tuple[TrainState, dict]): the final state, and the records (leading axis
+                n_epochs).
+        """
         return self.run(self.init(key), self.config.n_epochs)
 
 
 def make_train(env, config: TrainConfig, agent: agents.Agent = agents.MUVFA_RANDOM,
                perturbation: SensorPerturbation | None = None) -> Trainer:
-    """The whole run of `agent` on `env` under `config` (with an optional sensory
-    `perturbation`); `make_train(...)(key)` trains."""
+    """Builds the whole run of `agent` on `env` under `config`.
+
+    Args:
+        env (ModularEnv): the task (`tasks.make(...)`).
+        config: the budget.
+        agent: the agent (default: muvfa-random).
+        perturbation: a sensory failure to apply during the run, or None.
+
+    Returns:
+        The `Trainer`; `make_train(...)(key)` trains one seed.
+    """
     return Trainer(env, config, agent, perturbation)

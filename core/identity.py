@@ -24,9 +24,17 @@ _STORED_AS = "curious_bench.stored_as"
 
 
 def named(name: str):
-    """Class decorator: `name` is the class's name in trial identities, whatever the class is
-    called or wherever it lives, so renaming or moving it moves no id. Every config class in a
-    shipped trial's resolved config declares one."""
+    """Class decorator: names a config class in trial identities.
+
+    The name holds whatever the class is called or wherever it lives, so renaming or moving
+    the class moves no id. Every config class in a shipped trial's resolved config declares one.
+
+    Args:
+        name: the class's name in trial identities.
+
+    Returns:
+        (Callable[[type], type]): the decorator; it returns the class itself.
+    """
     def declare(cls):
         setattr(cls, _NAME, name)
         return cls
@@ -34,39 +42,88 @@ def named(name: str):
 
 
 def type_name(obj: Any) -> str:
-    """The name of `obj`'s class in trial identities: its own `named` declaration (a
-    subclass's is not its parent's: it is another config), else its class name (a plug-in's
-    config that declares none)."""
+    """The name of `obj`'s class in trial identities.
+
+    Args:
+        obj: a config.
+
+    Returns:
+        The class's own `named` declaration (a subclass's is not its parent's: it is another
+            config), else its class name (a plug-in's config that declares none).
+    """
     return type(obj).__dict__.get(_NAME, type(obj).__name__)
 
 
 def added_field(default: Any, *, legacy: Any = None, **metadata: Any) -> Any:
-    """A dataclass field added to a config after trials exist (see the module docstring);
-    `legacy` (default: `default`) is the value that reproduces the behaviour before it;
-    `metadata` is the field's other metadata (a CLI help text, say)."""
+    """A dataclass field added to a config after trials exist (see the module docstring).
+
+    While the field holds its legacy value it is left out of the resolved config, so earlier
+    trials keep their ids.
+
+    Args:
+        default: the field's default.
+        legacy: the value that reproduces the behaviour before the field existed (None:
+            `default`); stored apart, so changing the default later moves no id.
+        **metadata: the field's other metadata (a CLI help text, say).
+
+    Returns:
+        The `dataclasses.field`.
+    """
     return dataclasses.field(default=default,
                              metadata={**metadata, _ADDED: default if legacy is None else legacy})
 
 
 def renamed_field(stored_as: str, default: Any, **metadata: Any) -> Any:
-    """A dataclass field renamed after trials exist: `stored_as`, its name then, stays its name
-    in trial identities; `metadata` is the field's other metadata."""
+    """A dataclass field renamed after trials exist.
+
+    Args:
+        stored_as: its name then, which stays its name in trial identities.
+        default: the field's default.
+        **metadata: the field's other metadata.
+
+    Returns:
+        The `dataclasses.field`.
+    """
     return dataclasses.field(default=default, metadata={**metadata, _STORED_AS: stored_as})
 
 
 def stored_name(f: dataclasses.Field) -> str:
-    """Field `f`'s name in trial identities (and in stored resolved configs)."""
+    """A field's name in trial identities (and in stored resolved configs).
+
+    Args:
+        f: the field.
+
+    Returns:
+        Its `renamed_field` name, else its own.
+    """
     return f.metadata.get(_STORED_AS, f.name)
 
 
 def in_identity(obj: Any, f: dataclasses.Field) -> bool:
-    """Whether field `f` of dataclass instance `obj` belongs in its resolved config."""
+    """Whether a field of a dataclass instance belongs in its resolved config.
+
+    Args:
+        obj: the dataclass instance.
+        f: one of its fields.
+
+    Returns:
+        False only for an `added_field` at its legacy value.
+    """
     return not (_ADDED in f.metadata and getattr(obj, f.name) == f.metadata[_ADDED])
 
 
 def identity_repr(obj: Any) -> str:
-    """`repr(obj)` as it read before its added fields existed: those at their legacy values left
-    out (records written by older code hold such reprs)."""
+    """`repr(obj)` as it read before its added fields existed.
+
+    Records written by older code hold such reprs.
+
+    Args:
+        obj: a dataclass instance.
+
+    Returns:
+        `Name(field=value, ...)` under identity names, added fields at their legacy values
+            left out.
+    """
     fields = ", ".join(f"{stored_name(f)}={getattr(obj, f.name)!r}" for f in dataclasses.fields(obj)
                        if f.repr and in_identity(obj, f))
     return f"{type_name(obj)}({fields})"

@@ -16,33 +16,51 @@ MAX_DISTRACTORS = 24  # slots on the distractor lattice (see distractors.py)
 @named("TaskConfig")
 @dataclasses.dataclass(frozen=True)
 class TaskConfig:
-    """One task variant: its cubes in reach, distractor cubes, modules, episode length,
-    distractor random walk and physics, and the options where it departs from the original
-    code. Invalid combinations raise `ValueError` here, at construction."""
+    """One task variant, as a frozen, validated record.
+
+    `cube_mass`, `gripper_start_height`, `grip_from_qpos` and `relative_cube_velocity` are where
+    this task departs from the original code (SPEC section 1): each default is ours, and the
+    learnability benchmark's fidelity ablation sets the original's (`ORIGINAL_SETTINGS`), one
+    per row.
+
+    Attributes:
+        n_cubes: cubes in reach, 1..3.
+        n_distractors: distractor cubes, 0..24 (the slots on the distractor lattice).
+        modules: the task's modules, checked against its cubes and distractors.
+        episode_length: control steps per episode.
+        distractor_sigma: the distractors' random-walk step per axis per control step, metres.
+        physics: the scene's physics settings (a task id's version pins them).
+        table_goal_p: share of Pick&Place goals put on the table (`modules.put_on_table`); 0 in
+            every registered task (all goals in the air, as the original); the learnability
+            benchmark's FetchPickAndPlace-style variant uses 0.5.
+        cube_mass: kg; the original's is 2 kg.
+        gripper_start_height: grip-site height above the table at reset, metres; the original
+            starts 0.2 m above the table.
+        grip_from_qpos: the grip position (observation and outcome) from the joint positions at
+            the end of the step; off, from MuJoCo's site_xpos, which after mjx.step is one
+            substep old (up to ~1 cm).
+        relative_cube_velocity: cube linear velocity relative to the gripper's, as Fetch and
+            the original; off, absolute.
+        backend: the physics engine (`tasks.physics.BACKENDS`): MJX, or MuJoCo's C engine. The
+            same task on either, but not the same floats, so it is part of a trial's identity.
+
+    Raises:
+        ValueError: an invalid value or combination, at construction.
+    """
 
     n_cubes: int = 2
     n_distractors: int = 0
     modules: tuple[mod.Module, ...] = mod.paper_modules(0)
     episode_length: int = 50
-    distractor_sigma: float = 0.005  # random-walk step per axis per control step, metres
+    distractor_sigma: float = 0.005
     physics: scene.PhysicsSettings = scene.PhysicsSettings()
-    # Share of Pick&Place goals put on the table (`modules.put_on_table`); 0 in every
-    # registered task (all goals in the air, as the original); the learnability benchmark's
-    # FetchPickAndPlace-style variant uses 0.5.
+    # Fields added after trials existed (`added_field`). legacy: the value before the option
+    # existed, a literal so ids never move with a default.
     table_goal_p: float = added_field(0.0, legacy=0.0)
-    # Where this task departs from the original code (SPEC section 1); each default is ours, and
-    # the learnability benchmark's fidelity ablation sets the original's, one per row.
-    # legacy: the value before the option existed, a literal so ids never move with a default.
-    cube_mass: float = added_field(scene.CUBE_MASS, legacy=0.1)  # kg; the original's: 2 kg
-    # Grip-site height above the table at reset; the original starts 0.2 m above the table.
+    cube_mass: float = added_field(scene.CUBE_MASS, legacy=0.1)
     gripper_start_height: float = added_field(scene.GRIP_START_HEIGHT, legacy=0.095)
-    # The grip position (observation and outcome) from the joint positions at the end of the
-    # step; off, from MuJoCo's site_xpos, which after mjx.step is one substep old (up to ~1 cm).
     grip_from_qpos: bool = added_field(False)
-    # Cube linear velocity relative to the gripper's, as Fetch and the original; off: absolute.
     relative_cube_velocity: bool = added_field(False)
-    # The physics engine (`tasks.physics.BACKENDS`): MJX, or MuJoCo's C engine. The same task
-    # on either, but not the same floats, so it is part of a trial's identity.
     backend: str = added_field("mjx")
 
     def __post_init__(self):
@@ -72,10 +90,12 @@ class TaskConfig:
 
     @property
     def module_names(self) -> tuple[str, ...]:
+        """Each module's name ("reach", "push0", "stack0on1", ...), in order."""
         return tuple(m.name for m in self.modules)
 
     @property
     def observation_size(self) -> int:
+        """The observation's length: 10 + 15 per cube in reach + 3 per distractor."""
         return 10 + 15 * self.n_cubes + 3 * self.n_distractors
 
 
@@ -85,13 +105,31 @@ ORIGINAL_SETTINGS = {"cube_mass": 2.0, "gripper_start_height": 0.2, "grip_from_q
 
 
 def paper_task(n_distractors: int = 0, **kwargs) -> TaskConfig:
-    """The appendix's 4 modules with 2 cubes in reach, plus `n_distractors` distractor modules."""
+    """The appendix's task: its 4 modules with 2 cubes in reach, plus distractor modules.
+
+    Args:
+        n_distractors: distractor modules (one distractor cube each).
+        **kwargs (Any): other `TaskConfig` fields.
+
+    Returns:
+        The task's config.
+    """
     return TaskConfig(n_cubes=2, n_distractors=n_distractors,
                       modules=mod.paper_modules(n_distractors), **kwargs)
 
 
 def achievable_task(n_modules: int, n_distractors: int = 0, **kwargs) -> TaskConfig:
-    """The first `n_modules` of the achievable series, plus `n_distractors` distractor modules."""
+    """The first modules of the achievable series, plus distractor modules.
+
+    Args:
+        n_modules: how many of the series' modules (`modules.achievable_series`: 1..13, with
+            the cubes they need).
+        n_distractors: distractor modules (one distractor cube each).
+        **kwargs (Any): other `TaskConfig` fields.
+
+    Returns:
+        The task's config.
+    """
     modules, cubes = mod.achievable_series(n_modules)
     return TaskConfig(n_cubes=cubes, n_distractors=n_distractors,
                       modules=modules + mod.distractor_modules(n_distractors), **kwargs)

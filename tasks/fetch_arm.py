@@ -37,7 +37,11 @@ _CUBE_CANDIDATES = 64
 
 
 class ModularFetchArm(base.ModularEnv):
-    """A gripper, `n_cubes` cubes in reach, `n_distractors` virtual distractors, N modules."""
+    """A gripper, `n_cubes` cubes in reach, `n_distractors` virtual distractors, N modules.
+
+    Args:
+        config: the task (`tasks.make` builds it from an id).
+    """
 
     renderable = True  # tasks.render draws its MuJoCo scene
 

@@ -113,7 +113,13 @@ def kind_spec(code: int) -> KindSpec:
 
 
 class Module(NamedTuple):
-    """One module: a kind code, the cube (or distractor) index, and Stack's lower cube."""
+    """One module: a kind code, the cube (or distractor) index, and Stack's lower cube.
+
+    Attributes:
+        kind: the kind's code (`Kind`; part of a trial's id).
+        cube: the cube (or distractor) index; -1 for a kind without one (Reach).
+        target: Stack's lower cube; -1 for the other kinds.
+    """
 
     kind: int
     cube: int = -1
@@ -121,14 +127,17 @@ class Module(NamedTuple):
 
     @property
     def spec(self) -> KindSpec:
+        """The kind's table row (`kind_spec`)."""
         return kind_spec(self.kind)
 
     @property
     def name(self) -> str:
+        """Its name: the kind's prefix, the cube index (not Reach's), and Stack's `on` + target."""
         return self.spec.module_name(self)
 
     @property
     def achievable(self) -> bool:
+        """Whether the agent can achieve it (False for distractor modules)."""
         return self.spec.achievable
 
 

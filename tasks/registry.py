@@ -35,7 +35,15 @@ LATEST_VERSION = max(PHYSICS_VERSIONS)
 
 
 def fetch_id(stem: str, version: int = LATEST_VERSION) -> str:
-    """'4M' -> 'ModularFetch-4M-v2': a Fetch task id at the latest (or a given) version."""
+    """A Fetch task id: '4M' -> 'ModularFetch-4M-v2'.
+
+    Args:
+        stem: the task's stem ("4M", "4M3D", "5A", "R2P4D", "Push0", ...).
+        version: the physics version (default: the latest).
+
+    Returns:
+        The id (not checked against the registry).
+    """
     return f"ModularFetch-{stem}-v{version}"
 
 
@@ -81,21 +89,48 @@ TASKS = _build_registry()
 
 
 def list_tasks() -> list[str]:
-    """Every registered task id: the Fetch stems at each physics version, then the stand-ins."""
+    """Lists the registered task ids.
+
+    Returns:
+        The Fetch ids at each physics version, latest first, then the stand-ins.
+    """
     # Latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D, Push0, PickPlace0,
     # PickPlace0T50; then -v1; stand-ins.
     return list(TASKS)
 
 
 def task_config(task_id: str, backend: str | None = None) -> TaskConfig | StandinConfig:
-    """The config a registered id names (a `UserError` listing the known ids otherwise), on
-    physics `backend` (None: the id's own, MJX for the Fetch ids)."""
+    """The config a registered task id names.
+
+    Args:
+        task_id: a registered id (`list_tasks()`).
+        backend: the physics engine (`tasks.physics.BACKENDS`); None: the id's own, MJX for the
+            Fetch ids.
+
+    Returns:
+        The task's `TaskConfig`, or `StandinConfig` for a stand-in.
+
+    Raises:
+        UserError: an unknown id (the message lists the known ones), or a backend `with_backend`
+            refuses.
+    """
     return with_backend(lookup("task", task_id, TASKS)(), backend)
 
 
 def with_backend(config: TaskConfig | StandinConfig, backend: str | None):
-    """`config` on physics `backend` (None: unchanged); a `UserError` for an unknown backend or
-    for a task without MuJoCo physics (the stand-in)."""
+    """A task config on another physics engine.
+
+    Args:
+        config: the task.
+        backend: the physics engine (`tasks.physics.BACKENDS`); None: unchanged.
+
+    Returns:
+        (TaskConfig | StandinConfig): `config` with `backend` (itself when already on it).
+
+    Raises:
+        UserError: an unknown backend, or one given for a task without MuJoCo physics (the
+            stand-in).
+    """
     if backend is None or backend == getattr(config, "backend", None):
         return config
     if backend not in BACKENDS:
@@ -108,8 +143,19 @@ def with_backend(config: TaskConfig | StandinConfig, backend: str | None):
 
 def make(task_id: str | TaskConfig | StandinConfig,
          backend: str | None = None) -> ModularFetchArm | PointPushStandin:
-    """An env from a registered id, or from an explicit TaskConfig / StandinConfig, on physics
-    `backend` (`tasks.physics.BACKENDS`; None: the config's own)."""
+    """Builds a task's env.
+
+    Args:
+        task_id: a registered id (`list_tasks()`), or an explicit `TaskConfig` /
+            `StandinConfig`.
+        backend: the physics engine (`tasks.physics.BACKENDS`); None: the config's own.
+
+    Returns:
+        The env: `ModularFetchArm`, or `PointPushStandin` for a stand-in.
+
+    Raises:
+        UserError: an unknown id or backend (see `task_config`).
+    """
     config = (with_backend(task_id, backend) if isinstance(task_id, (TaskConfig, StandinConfig))
               else task_config(task_id, backend))
     if isinstance(config, StandinConfig):
