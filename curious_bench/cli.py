@@ -369,6 +369,10 @@ def list_() -> None:
                  f"offset {p.perturbation.offset} m" if p.perturbation else "")
               + (f"; primary measure {p.primary.name}, {p.primary.agent} vs "
                  f"{p.primary.baseline}" if p.primary else ""))
+    print("earlier protocol versions (their records are committed; `run` takes the current one):")
+    for p in proto.retired_protocols():
+        print(f"  {p.name} (v{p.version}): {p.description}; seeds {p.seeds[0]}-{p.seeds[-1]}; "
+              f"physics {', '.join(p.backends)}")
 
 
 def _per_seed(p) -> str:

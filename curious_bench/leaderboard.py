@@ -54,8 +54,9 @@ def primary_markdown(rows: list[Row]) -> list[str]:
         verdict = ("significant" if row.primary_p[0] < measure.alpha else "not significant")
         verdict += f" at alpha = {measure.alpha}"
         if not row.primary_complete:
+            seeds = len(get_protocol(row.protocol, row.version).seeds)
             verdict = (f"not the pre-registered look, which needs both agents to have finished "
-                       f"exactly the protocol's {len(get_protocol(row.protocol).seeds)} seeds")
+                       f"exactly the protocol's {seeds} seeds")
         lines += [f"- {row.protocol} v{row.version}, {row.task}: **{measure.name}**, "
                   f"`{row.agent}` {stats.format_time(*row.primary_time)} vs `{base.agent}` "
                   f"{stats.format_time(*base.primary_time)} (median env steps over "

@@ -514,12 +514,41 @@ def _protocols() -> dict[str, Protocol]:
     }
 
 
+def retired_protocols() -> tuple[Protocol, ...]:
+    """Earlier versions of protocols whose records are committed, defined as they ran: their
+    trial ids stay reproducible and their leaderboards keep their primary measures. None of
+    them runs (`curious-bench run` takes a protocol's current version)."""
+    return (
+        Protocol("allocation", 1, "module selection on a CPU: Reach among 15 distractors, "
+                 "quick's updates with 8x its rollouts (8 self-evaluations per module and "
+                 "epoch), 10 seeds", (tasks.fetch_id("1A15D"),), ALLOCATION_AGENTS,
+                 tuple(range(10)), BUDGETS["allocation"],
+                 seed_groups=(tuple(range(5)), tuple(range(5, 10)))),
+    )
+
+
 def list_protocols() -> list[str]:
     return list(_protocols())
 
 
-def get_protocol(name: str) -> Protocol:
-    return lookup("protocol", name, _protocols())
+def get_protocol(name: str, version: int | None = None) -> Protocol:
+    """A registered protocol.
+
+    Args:
+        name: its name (`curious-bench list`).
+        version: None for its current version, or an earlier one whose records are committed.
+
+    Raises:
+        UserError: no such protocol, or no such version of it (the message lists its versions).
+    """
+    current = lookup("protocol", name, _protocols())
+    if version is None or version == current.version:
+        return current
+    versions = {p.version: p for p in retired_protocols() if p.name == name}
+    if version not in versions:
+        known = ", ".join(f"v{v}" for v in sorted([*versions, current.version]))
+        raise UserError(f"protocol {name!r} has no version {version}; its versions: {known}")
+    return versions[version]
 
 
 def validate_cell(cell: CellSpec) -> None:

@@ -202,10 +202,11 @@ def registered_primary(protocol: str, version: int) -> PrimaryMeasure | None:
     for a scaling study, whose test runs per point with a correction: `scaling.primary_tests`)."""
     if protocol not in list_protocols():
         return None
-    registered = get_protocol(protocol)
-    if registered.points:
+    try:
+        registered = get_protocol(protocol, version)
+    except UserError:  # a version no longer defined: it declared none that we know
         return None
-    return registered.primary if registered.version == version else None
+    return None if registered.points else registered.primary
 
 
 def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
@@ -220,7 +221,8 @@ def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
         measure = registered_primary(row.protocol, row.version)
         if measure is None or key not in groups:
             continue
-        since = get_protocol(row.protocol).fault_env_steps if measure.since_fault else 0
+        registered = get_protocol(row.protocol, row.version)
+        since = registered.fault_env_steps if measure.since_fault else 0
         mine = stats.seeds_time_to_competence(groups[key], measure.modules, measure.threshold,
                                               since)
         row.primary, row.primary_time = measure.name, stats.median_time(*mine)
@@ -229,7 +231,7 @@ def primary_against(rows: list[Row], groups: dict[Key, list[Trial]]) -> None:
             theirs = stats.seeds_time_to_competence(base, measure.modules, measure.threshold,
                                                     since)
             row.primary_p = stats.time_pvalues(*mine, *theirs)
-            declared = set(get_protocol(row.protocol).seeds)
+            declared = set(registered.seeds)
             row.primary_complete = (finished(key) == declared
                                     == finished(key._replace(agent=measure.baseline)))
 

@@ -175,6 +175,8 @@ def test_list_shows_tasks_agents_protocols(capsys):
     out = capsys.readouterr().out
     for name in [proto.STANDIN_TASK, *agents.list_agents(), *proto.list_protocols()]:
         assert name in out
+    for p in proto.retired_protocols():
+        assert f"  {p.name} (v{p.version}): " in out
 
 
 def _one_line_error(capsys, argv, message):

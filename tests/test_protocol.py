@@ -318,17 +318,18 @@ def _ids_stay():
     for key in GOLDEN_IDS:
         test_trial_ids_are_golden(key)
     root = ROOT / "leaderboard"
-    for name, path in (("allocation", "allocation-v2"), ("develop", "develop"),
-                       ("perturbation", "perturbation")):
+    for name, version, path in (("allocation", 2, "allocation-v2"), ("allocation", 1, "allocation"),
+                                ("develop", 1, "develop"), ("perturbation", 1, "perturbation")):
         store = root / path / "results.sqlite"
         if not store.exists():
             continue
         with sqlite3.connect(f"file:{store}?mode=ro", uri=True) as con:
             stored = {r[0] for r in con.execute("SELECT trial_id FROM trials WHERE protocol = ? "
                                                 "AND protocol_version = ?",
-                                                (name, proto.get_protocol(name).version))}
-        mine = {proto.trial_id(c, s) for c in proto.get_protocol(name).cells() for s in c.seeds}
-        assert stored and stored <= mine, name
+                                                (name, version))}
+        protocol = proto.get_protocol(name, version)
+        mine = {proto.trial_id(c, s) for c in protocol.cells() for s in c.seeds}
+        assert stored and stored <= mine, (name, version)
 
 
 def test_a_field_added_with_its_default_keeps_every_trial_id():
@@ -439,3 +440,13 @@ def test_a_renamed_field_keeps_its_stored_name():
     plain = dataclasses.field(default=None)
     plain.name = "actor_critic"
     assert identity.stored_name(plain) == "actor_critic"
+
+
+def test_an_earlier_version_is_its_own_definition_and_an_unknown_one_a_clear_error():
+    v1, v2 = proto.get_protocol("allocation", 1), proto.get_protocol("allocation")
+    assert (v1.version, v2.version) == (1, 2) and proto.get_protocol("allocation", 2) is not None
+    assert v1.seeds == tuple(range(10)) and v1.backends == ("mjx",) and v1.primary is None
+    assert v2.backends == ("c",) and v2.primary is not None
+    with pytest.raises(UserError, match=r"protocol 'allocation' has no version 7; its versions: "
+                                        r"v1, v2"):
+        proto.get_protocol("allocation", 7)
