@@ -239,7 +239,7 @@ def test_a_pre_registered_primary_measure_known_answer(store, tmp_path, monkeypa
         monkeypatch.setattr(module, "registered_primary", lambda name, version: measure)
     five = dataclasses.replace(proto.get_protocol("smoke"), seeds=tuple(range(5)))
     for module in (res, lb):  # as if smoke declared 5 seeds
-        monkeypatch.setattr(module, "get_protocol", lambda name: five)
+        monkeypatch.setattr(module, "get_protocol", lambda name, version=None: five)
     for seed in range(5):
         _trial(store, "curious", seed, 0.9, curve=[(0.9, 0.7), (1.0, 1.0)])
         _trial(store, "muvfa-random", seed, 0.6, curve=[(0.9, 0.1), (1.0, 0.2)])
