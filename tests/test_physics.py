@@ -105,11 +105,10 @@ def test_c_over_two_host_devices_is_bitwise_the_one_device_run():
 
 
 def test_the_backend_is_in_the_trial_identity_and_mjx_ids_stay():
-    mjx_cell, = proto.get_protocol("develop").cells(agents=("curious",), seeds=(0, 1, 2, 3))
-    c_cell, = proto.get_protocol("develop").cells(agents=("curious",), seeds=(0, 1, 2, 3),
-                                                  backend="c")
-    same, = proto.get_protocol("develop").cells(agents=("curious",), seeds=(0, 1, 2, 3),
-                                                backend="mjx")
+    develop = proto.get_protocol("develop", 1)  # on MJX
+    mjx_cell, = develop.cells(agents=("curious",), seeds=(0, 1, 2, 3))
+    c_cell, = develop.cells(agents=("curious",), seeds=(0, 1, 2, 3), backend="c")
+    same, = develop.cells(agents=("curious",), seeds=(0, 1, 2, 3), backend="mjx")
     assert proto.trial_id(same, 0) == proto.trial_id(mjx_cell, 0)
     assert proto.trial_id(c_cell, 0) != proto.trial_id(mjx_cell, 0)
     assert "backend" not in proto.resolved_config(mjx_cell)["task"]["config"]

@@ -80,7 +80,7 @@ def test_quick_protocol_can_reach_alpha_and_lets_lp_see_the_module_being_learned
 def test_develop_protocol_has_cube_modules_distractors_and_a_declared_test():
     from curious_bench import stats, tasks
 
-    p = proto.get_protocol("develop")
+    p = proto.get_protocol("develop", 1)
     config = tasks.task_config(p.tasks[0])
     kinds = [m.kind for m in config.modules]
     assert kinds.count(tasks.modules.Kind.PUSH) >= 2 and kinds.count(tasks.modules.Kind.REACH) == 1
@@ -252,7 +252,7 @@ def test_the_window_rule_keeps_the_papers_time_constant_and_only_scaling_protoco
     paper = proto.get_protocol("paper")
     n = len(tasks.task_config(tasks.fetch_id("4M4D")).modules)
     assert proto.scaled_window(paper.train, n, 0.1) == 300  # the rule's reference
-    develop = proto.get_protocol("develop")
+    develop = proto.get_protocol("develop", 1)
     # develop v1: 32 000 episodes, 457 self-evaluations per module on 7 modules
     assert proto.scaled_window(develop.train, 7, 0.1) == 37  # 0.16 x 457 / 2
     assert not develop.scale_window and develop.window(develop.tasks[0], "curious") is None
@@ -397,7 +397,7 @@ def test_a_protocols_seed_groups_are_the_cells_its_committed_records_were_made_i
     import sqlite3
 
     root = pathlib.Path(__file__).parents[1] / "leaderboard"
-    p = proto.get_protocol("develop")
+    p = proto.get_protocol("develop", 1)
     with sqlite3.connect(f"file:{root / 'develop' / 'results.sqlite'}?mode=ro", uri=True) as con:
         stored = {row for row in con.execute("SELECT DISTINCT cell_id, agent FROM trials")}
     mine = {(proto.cell_id(c), c.agent_name) for c in p.cells()}
