@@ -1,0 +1,35 @@
+"""tools/develop_readout.py on a store the test writes: per trial, Reach's mastery, the epoch its
+LP reaches 0, and quarter means of selection, LP and the Push modules' success, as the develop
+pilot's note shows them."""
+
+import numpy as np
+from synthetic import cell_result, write
+
+from curious_bench import protocol as proto
+from curious_bench.store import Store
+
+
+def test_quarters_of_selection_lp_and_push_success(benchmark_script, tmp_path):
+    tool = benchmark_script("develop_readout", "tools")
+    smoke = proto.get_protocol("smoke")
+    cell, = smoke.cells(agents=("curious",), seeds=(0,))
+    epochs = 8  # stand-in modules: reach, push0, distract0
+    reach = np.array([0.2, 0.95, 1, 1, 1, 1, 1, 1])
+    push = np.array([0.0, 0.0, 0.1, 0.1, 0.3, 0.3, 0.5, 0.7])
+    modules = np.stack([reach, push, np.full(epochs, np.nan)], -1)[None]
+    result = cell_result(cell, np.nanmean(modules, -1), modules=modules)
+    lp_reach = np.array([0.5, 0.4, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0])
+    result.records["lp"] = np.stack([lp_reach, push / 2, np.zeros(epochs)], -1)[None]
+    probs = np.stack([np.full(epochs, 0.6), np.full(epochs, 0.3), np.full(epochs, 0.1)], -1)
+    result.records["selector_probs"] = probs[None]
+    result.records["competence"] = np.zeros((1, epochs, 3))
+    with Store(tmp_path / "r.sqlite") as store:
+        write(store, result)
+    header, rule, row = tool.readout(str(tmp_path / "r.sqlite"), "smoke")
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    steps = cell.train.n_envs * cell.train.cycles_per_epoch * 10  # the stand-in's T = 10
+    assert cells[:4] == ["curious 0", "8", f"{2 * steps // 1000}k", "4"]
+    assert cells[4:6] == ["0.60, 0.60, 0.60, 0.60", "0.30, 0.30, 0.30, 0.30"]
+    assert cells[6] == "0.450, 0.100, 0.000, 0.000"
+    assert cells[7:] == ["0.00, 0.10, 0.30, 0.60", "0.70"]
+    assert tool.readout(str(tmp_path / "r.sqlite"), "quick")[2:] == []  # another protocol
