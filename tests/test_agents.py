@@ -270,13 +270,26 @@ def test_self_eval_rollouts_are_noise_free(env):
 E2E = tr.TrainConfig(n_envs=8, n_epochs=2, cycles_per_epoch=2, n_updates=2, batch_size=16,
                      buffer_episodes=64, n_eval=4)
 SEEDS = 2
+# One compiled init and run per program identity, shared as the runner shares them: curious,
+# muvfa-random and inverse-competence differ only in data (their selectors' states).
+_E2E_PROGRAMS: dict = {}
+
+
+def _end_to_end(env, agent):
+    trainer = tr.make_train(env, E2E, agent)
+    identity = trainer.program_identity()
+    if identity not in _E2E_PROGRAMS:
+        _E2E_PROGRAMS[identity] = (jax.jit(jax.vmap(trainer.init_with, in_axes=(0, None))),
+                                   jax.jit(jax.vmap(lambda s: trainer.run(s, E2E.n_epochs))))
+    init, run = _E2E_PROGRAMS[identity]
+    keys = jax.random.split(jax.random.key(0), SEEDS)
+    return run(init(keys, trainer.selector.init(env.num_modules)))
 
 
 @pytest.mark.parametrize("name", agents.list_agents())
 def test_registered_agent_runs_end_to_end(env, name):
     agent = dataclasses.replace(agents.get(name), actor_critic=SMALL)
-    state, records = jax.jit(jax.vmap(tr.make_train(env, E2E, agent)))(
-        jax.random.split(jax.random.key(0), SEEDS))
+    state, records = _end_to_end(env, agent)
     n = env.num_modules
     for key in ("competence", "lp", "selector_probs", "eval_success"):
         assert records[key].shape == (SEEDS, E2E.n_epochs, n), key
