@@ -14,46 +14,40 @@ of the protocol (`<protocol>-custom-<hash>`) counts as the protocol.
 from __future__ import annotations
 
 import argparse
-import json
-import sqlite3
 
 import numpy as np
+
+from curious_bench.store import Store
 
 
 def _quarters(x: np.ndarray, digits: int = 2) -> str:
     return ", ".join(f"{q.mean():.{digits}f}" for q in np.array_split(x, 4))
 
 
-def readout(store: str, protocol: str) -> list[str]:
-    """The table's lines for the finished trials of `protocol` in `store`, by agent and seed."""
-    con = sqlite3.connect(f"file:{store}?mode=ro", uri=True)
-    trials = con.execute(
-        "SELECT trial_id, agent, seed, module_names_json FROM trials WHERE status = 'finished' "
-        "AND (protocol = ? OR protocol LIKE ?) ORDER BY protocol, agent, seed",
-        (protocol, f"{protocol}-custom-%")).fetchall()
+def readout(path: str, protocol: str) -> list[str]:
+    """The table's lines for the finished trials of `protocol` in store `path`."""
+    with Store(path, create=False) as store:
+        trials = [t for t in store.trials() if t.meta["protocol"] == protocol
+                  or t.meta["protocol"].startswith(f"{protocol}-custom-")]
     lines = ["| agent, seed | epochs | Reach t90 | Reach's LP 0 from epoch | Reach's p | "
              "Push modules' p (summed) | Reach's LP | Push modules' mean eval success | max |",
              "|---|---|---|---|---|---|---|---|---|"]
-    for trial_id, agent, seed, names in trials:
-        names = json.loads(names)
-        rows = con.execute("SELECT env_steps, eval_success_json, lp_json, selector_probs_json "
-                           "FROM epochs WHERE trial_id = ? ORDER BY epoch", (trial_id,)).fetchall()
-        steps = np.array([r[0] for r in rows])
-        success = np.array([[np.nan if v is None else v for v in json.loads(r[1])] for r in rows])
-        lp = np.array([json.loads(r[2]) for r in rows])
-        probs = np.array([json.loads(r[3]) for r in rows])
+    for trial in trials:
+        names, e = trial.module_names, trial.epochs
+        steps, success, lp, probs = (e["env_steps"], e["eval_success"], e["lp"],
+                                     e["selector_probs"])
         reach = names.index("reach")
         push = [i for i, n in enumerate(names) if n.startswith("push")]
         mastered = np.flatnonzero(success[:, reach] >= 0.9)
-        t90 = f"{steps[mastered[0]] // 1000}k" if mastered.size else "never"
-        zero = np.flatnonzero((lp[:, reach] == 0) & (np.arange(len(rows)) > (
-            mastered[0] if mastered.size else len(rows))))
+        t90 = f"{int(steps[mastered[0]]) // 1000}k" if mastered.size else "never"
+        after = np.arange(len(steps)) > (mastered[0] if mastered.size else len(steps))
+        zero = np.flatnonzero((lp[:, reach] == 0) & after)
         lp_zero = str(zero[0] + 1) if zero.size else "never"
         push_success = success[:, push].mean(1)
-        lines.append(f"| {agent} {seed} | {len(rows)} | {t90} | {lp_zero} | "
-                     f"{_quarters(probs[:, reach])} | {_quarters(probs[:, push].sum(1))} | "
-                     f"{_quarters(lp[:, reach], 3)} | {_quarters(push_success)} | "
-                     f"{push_success.max():.2f} |")
+        lines.append(f"| {trial.meta['agent']} {trial.meta['seed']} | {len(steps)} | {t90} | "
+                     f"{lp_zero} | {_quarters(probs[:, reach])} | "
+                     f"{_quarters(probs[:, push].sum(1))} | {_quarters(lp[:, reach], 3)} | "
+                     f"{_quarters(push_success)} | {push_success.max():.2f} |")
     return lines
 
 
