@@ -135,10 +135,20 @@ def achievable_task(n_modules: int, n_distractors: int = 0, **kwargs) -> TaskCon
                       modules=modules + mod.distractor_modules(n_distractors), **kwargs)
 
 
-def single_module_task(module: mod.Module, **kwargs) -> TaskConfig:
-    """One cube module alone, with the cubes it needs: a learnability task (is this module
-    learnable at all, and at what cost?), without other modules competing for updates."""
-    return TaskConfig(n_cubes=max(module.cube, module.target) + 1, modules=(module,), **kwargs)
+def single_module_task(module: mod.Module, n_cubes: int | None = None, **kwargs) -> TaskConfig:
+    """One cube module alone: a learnability task (is this module learnable at all, and at what
+    cost?), without other modules competing for updates.
+
+    Args:
+        module: the module.
+        n_cubes: cubes in reach (None: the ones `module` needs).
+        **kwargs: other `TaskConfig` fields.
+
+    Returns:
+        The task's config.
+    """
+    n_cubes = max(module.cube, module.target) + 1 if n_cubes is None else n_cubes
+    return TaskConfig(n_cubes=n_cubes, modules=(module,), **kwargs)
 
 
 def push_task(n_push: int, n_distractors: int = 0, **kwargs) -> TaskConfig:

@@ -70,6 +70,13 @@ def _fetch_stems() -> dict[str, Callable[..., TaskConfig]]:
     stems["PickPlace0"] = lambda **kw: single_module_task(Module(Kind.PICK_PLACE, 0), **kw)
     stems["PickPlace0T50"] = lambda **kw: single_module_task(Module(Kind.PICK_PLACE, 0),
                                                              table_goal_p=0.5, **kw)
+    # Series (f): Push of cube 0 alone, in R2P4D's scene: with its second cube in reach, or with
+    # its four distractor cubes in the observation (no module for either): what in R2P4D, beside
+    # its other modules, stops Push.
+    stems["Push0With2Cubes"] = lambda **kw: single_module_task(Module(Kind.PUSH, 0), n_cubes=2,
+                                                               **kw)
+    stems["Push0With4DCubes"] = lambda **kw: single_module_task(Module(Kind.PUSH, 0),
+                                                                n_distractors=4, **kw)
     return stems
 
 
@@ -95,7 +102,7 @@ def list_tasks() -> list[str]:
         The Fetch ids at each physics version, latest first, then the stand-ins.
     """
     # Latest version first: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D, Push0, PickPlace0,
-    # PickPlace0T50; then -v1; stand-ins.
+    # PickPlace0T50, Push0With2Cubes, Push0With4DCubes; then -v1; stand-ins.
     return list(TASKS)
 
 

@@ -42,8 +42,8 @@ def test_every_version_keeps_its_ids_and_only_the_physics_differs():
     assert registry.PHYSICS_VERSIONS[registry.LATEST_VERSION] == scene.PhysicsSettings()
     assert ids[0] == tasks.fetch_id("4M") and registry.LATEST_VERSION == 2
     # Every stem at every version: 4M, 4M1D..4M12D, 1A..13A, 1A1D..1A15D, R2P4D, Push0,
-    # PickPlace0, PickPlace0T50.
-    assert len([i for i in ids if i.endswith("-v1") and i.startswith("ModularFetch")]) == 45
+    # PickPlace0, PickPlace0T50, Push0With2Cubes, Push0With4DCubes.
+    assert len([i for i in ids if i.endswith("-v1") and i.startswith("ModularFetch")]) == 47
 
 
 @pytest.mark.parametrize("stem, record", [
