@@ -319,9 +319,9 @@ def test_registered_agent_runs_end_to_end(env, name):
 DEVELOPMENTAL_SEEDS = 8
 
 
-def _developmental(perturbation=None):
+def _developmental(perturbation=None, n_epochs=20):
     env = standin.PointPushStandin(standin.StandinConfig(episode_length=25))
-    config = tr.TrainConfig(n_envs=16, n_epochs=20, cycles_per_epoch=5, n_updates=20,
+    config = tr.TrainConfig(n_envs=16, n_epochs=n_epochs, cycles_per_epoch=5, n_updates=20,
                             batch_size=64, buffer_episodes=400, n_eval=8)
     agent = dataclasses.replace(agents.get("curious"), selector=sel.LearningProgress(window=10))
     _, records = jax.jit(jax.vmap(tr.make_train(env, config, agent, perturbation)))(
@@ -391,7 +391,8 @@ def test_sensor_perturbation_takes_effect_at_its_epoch_and_lp_reacts():
     on average."""
     after = 14
     clean = developmental_run()
-    hit = _developmental(tr.SensorPerturbation("reach", after, (0.1, 0.1, 0.0)))
+    # the perturbed run ends with the 4 epochs after the fault that the assertions read
+    hit = _developmental(tr.SensorPerturbation("reach", after, (0.1, 0.1, 0.0)), after + 4)
     reach = 0
     for key in ("eval_success", "lp", "competence", "selector_probs", "critic_loss"):
         np.testing.assert_array_equal(hit[key][:, :after], clean[key][:, :after], err_msg=key)

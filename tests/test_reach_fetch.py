@@ -16,8 +16,8 @@ from curious_bench.tasks import render
 
 pytestmark = pytest.mark.slow  # minutes of compile and training: `-m "not slow"` skips it
 
-# 12 epochs x 10 cycles x 2 episodes = 12 000 env steps and 2 400 updates per seed: Reach alone
-# on the MJX task is learned by then (below), and `render` reads its checkpoint.
+# 9 epochs x 10 cycles x 2 episodes = 9 000 env steps and 1 800 updates per seed: Reach alone on
+# the MJX task is learned by then (below), and `render` reads its checkpoint.
 REACH_TASK = "ModularFetch-1A-v2"
 
 
@@ -25,7 +25,7 @@ REACH_TASK = "ModularFetch-1A-v2"
 def reach_run(tmp_path_factory):
     """One trained Fetch cell (muvfa-random on Reach, 3 vmapped seeds) through the runner:
     (store path, work dir, `runner.CellResult`)."""
-    budget = train.TrainConfig(n_envs=2, n_epochs=12, cycles_per_epoch=10, n_updates=20,
+    budget = train.TrainConfig(n_envs=2, n_epochs=9, cycles_per_epoch=10, n_updates=20,
                          batch_size=128, buffer_episodes=1000, n_eval=20)
     cell = protocol.CellSpec(REACH_TASK, "muvfa-random", (0, 1, 2), budget, "test-reach")
     root = tmp_path_factory.mktemp("reach")
@@ -38,7 +38,7 @@ def test_reach_is_learned_on_the_mjx_task(reach_run):
     _, _, result = reach_run
     success = result.records["eval_success_mean"]  # (seeds, epochs), 20 episodes each
     assert np.all(success[:, 0] <= 0.2), success  # it starts unable to reach
-    # Measured at commit time: last-3-epoch means 0.98, 1.00, 0.98 (60 episodes per seed).
+    # Measured at commit time: mean 0.99 over the last 3 epochs of the 3 seeds (0.90 from the 4th).
     assert success[:, -3:].mean() >= 0.9, success
     assert np.all(success[:, -3:].mean(1) >= 0.8), success
 
@@ -64,8 +64,7 @@ def test_the_restored_policy_is_the_trained_one(reach_run):
         return fresh_policy(s.obs, s.info["module"], s.info["goals"])
 
     trained = _final_success(env, policy, ROLLOUT_SEEDS)
-    # Measured at commit time: 8 of 8 trained, 0 of 8 untrained.
-    assert sum(trained) >= 6, trained  # of 8, at eval success ~0.98
+    assert sum(trained) >= 6, trained  # of 8, at eval success ~0.99
     assert sum(_final_success(env, untrained, ROLLOUT_SEEDS)) <= 2
 
 

@@ -126,9 +126,8 @@ def test_paper_task_observation_is_40_dims():
 
 # The paper task (2 cubes) is compiled by the fixtures below; these add 1 and 3 cubes and the
 # largest distractor count.
-# ModularFetch-4M-v1 stands for the frozen -v1 physics.
-COMPILED = ["ModularFetch-1A-v2", "ModularFetch-10A-v2", "ModularFetch-4M12D-v2",
-            "ModularFetch-4M-v1"]
+# The 3-cube task runs on the frozen -v1 physics, so each version's settings compile too.
+COMPILED = ["ModularFetch-1A-v2", "ModularFetch-10A-v1", "ModularFetch-4M12D-v2"]
 
 
 @pytest.mark.slow
@@ -196,8 +195,13 @@ def test_achievable_series_grows_one_module_at_a_time():
 
 @pytest.fixture(scope="module")
 def random_rollout(paper_env):
-    """64 env slots x 160 steps (10 240 env steps) of random actions with real auto-resets."""
+    """64 env slots x 160 steps (10 240 env steps) of random actions with real auto-resets: per
+    step the obs, goals, module, distractors, truncation, outcomes and the cubes' positions, and
+    `start_cubes`, the cubes' positions after the first reset."""
     env = EpisodeResetWrapper(paper_env)
+
+    def cubes(s):
+        return jnp.stack([s.pipeline_state.qpos[:, a:a + 3] for a in paper_env._cube_qpos], 1)
 
     def rollout(rng):
         state = jax.vmap(env.reset)(jax.random.split(rng, 64))
@@ -205,23 +209,25 @@ def random_rollout(paper_env):
         def body(s, key):
             actions = jax.random.uniform(key, (64, 4), minval=-1.0, maxval=1.0)
             s = jax.vmap(env.step)(s, actions)
-            return s, (s.obs, s.info["goals"], s.info["module"], s.info["distractors"],
-                       s.info["truncation"], s.info["outcomes"])
+            return s, dict(obs=s.obs, goals=s.info["goals"], module=s.info["module"],
+                           distractors=s.info["distractors"], truncation=s.info["truncation"],
+                           outcomes=s.info["outcomes"], cubes=cubes(s))
 
-        return jax.lax.scan(body, state, jax.random.split(rng, 160))[1]
+        steps = jax.lax.scan(body, state, jax.random.split(rng, 160))[1]
+        return dict(steps, start_cubes=cubes(state))
 
     return jax.device_get(jax.jit(rollout)(jax.random.PRNGKey(0)))
 
 
 @pytest.mark.slow
 def test_no_nan_over_ten_thousand_random_steps(random_rollout):
-    obs = random_rollout[0]
+    obs = random_rollout["obs"]
     assert obs.shape[0] * obs.shape[1] >= 10_000
     assert np.all(np.isfinite(obs))
 
 
 def test_each_episode_of_a_slot_gets_new_goals_and_modules(random_rollout):
-    _, goals, module, _, truncation, _ = random_rollout
+    goals, module, truncation = (random_rollout[k] for k in ("goals", "module", "truncation"))
     ends = np.where(truncation[:, 0] > 0)[0]
     assert len(ends) == 3  # steps 50, 100, 150 end episodes
     # Index t (the ending step) already holds the new episode, t - 1 the old one's last step.
@@ -234,7 +240,7 @@ def test_each_episode_of_a_slot_gets_new_goals_and_modules(random_rollout):
 
 
 def test_distractors_walk_out_of_reach_and_apart(random_rollout):
-    *_, distractors, _, _ = random_rollout
+    distractors = random_rollout["distractors"]
     step = np.linalg.norm(np.diff(distractors, axis=0)[..., :2], axis=-1)
     assert 0.002 < np.median(step[step > 0]) < 0.02  # sigma = 5 mm per axis
     assert np.all(distractors[..., 0] > 0.4)  # beyond the gripper's reach (|x| <= 0.25)
@@ -243,12 +249,13 @@ def test_distractors_walk_out_of_reach_and_apart(random_rollout):
     assert pair[..., off_diagonal].min() >= 0.05 - 1e-6
 
 
-@pytest.mark.slow
-def test_cubes_start_apart_and_in_range(paper_env):
-    states = jax.jit(jax.vmap(paper_env.reset))(jax.random.split(jax.random.PRNGKey(3), 256))
-    a0, a1 = paper_env._cube_qpos
-    cube0 = np.asarray(states.pipeline_state.qpos[:, a0:a0 + 3])
-    cube1 = np.asarray(states.pipeline_state.qpos[:, a1:a1 + 3])
+def test_cubes_start_apart_and_in_range(random_rollout):
+    # 256 starts: the first reset of each of the 64 slots and the 3 auto-resets after it (the
+    # ending step already holds the new episode)
+    ends = np.where(random_rollout["truncation"][:, 0] > 0)[0]
+    starts = np.concatenate([random_rollout["start_cubes"][None], random_rollout["cubes"][ends]])
+    cube0, cube1 = (starts[..., i, :].reshape(-1, 3) for i in (0, 1))
+    assert len(cube0) == 256
     assert np.all(np.abs(cube0[:, :2]) <= 0.15) and np.all(np.abs(cube1[:, :2]) <= 0.15)
     assert np.all(np.linalg.norm(cube0[:, :2], axis=1) >= 0.1)
     assert np.all(np.linalg.norm(cube1[:, :2] - cube0[:, :2], axis=1) >= 0.1 - 1e-6)
