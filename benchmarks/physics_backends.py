@@ -7,7 +7,7 @@
             `mujoco.batch.Batch` loop over the same model, controls and substeps, at develop's
             batch (4 seeds x 16 envs on R2P4D) and at allocation's (5 seeds x 256 envs on
             1A15D).
-  epoch     seconds of one training epoch of a develop cell (curious, seeds 0-3) and of an
+  epoch     seconds of one training epoch of a develop v1 cell (curious, seeds 0-3) and of an
             allocation cell (curious, seeds 0-4) on each backend: the runner's program, timed
             on its second call (compile excluded; the first call is untimed).
 """
@@ -79,10 +79,10 @@ def _median(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
-def epoch_seconds(protocol: str, seeds: tuple[int, ...], backend: str) -> dict:
+def epoch_seconds(protocol: str, version: int, seeds: tuple[int, ...], backend: str) -> dict:
     """One epoch of the protocol's curious cell on `backend`: compile and run seconds."""
-    cell = proto.get_protocol(protocol).cells(agents=("curious",), seeds=seeds,
-                                              backend=backend)[0]
+    cell = proto.get_protocol(protocol, version).cells(agents=("curious",), seeds=seeds,
+                                                       backend=backend)[0]
     trainer = train.make_train(cell.make_env(), cell.train, cell.agent, cell.perturbation)
     state = jax.jit(jax.vmap(trainer.init))(jax.vmap(jax.random.key)(np.asarray(seeds)))
     start = time.perf_counter()
@@ -97,8 +97,9 @@ def epoch_seconds(protocol: str, seeds: tuple[int, ...], backend: str) -> dict:
             "us_per_seed_env_step": round(seconds / env_steps * 1e6, 1)}
 
 
-SETTINGS = {"develop": ("ModularFetch-R2P4D-v2", 4 * 16, (0, 1, 2, 3)),
-            "allocation": ("ModularFetch-1A15D-v2", 5 * 256, (0, 1, 2, 3, 4))}
+# name: (task, envs, seeds, the protocol version whose epoch is timed: the one its records ran)
+SETTINGS = {"develop": ("ModularFetch-R2P4D-v2", 4 * 16, (0, 1, 2, 3), 1),
+            "allocation": ("ModularFetch-1A15D-v2", 5 * 256, (0, 1, 2, 3, 4), 2)}
 
 
 def main(args: Args) -> dict:
@@ -106,7 +107,7 @@ def main(args: Args) -> dict:
               "date": datetime.date.today().isoformat(), "device": device_description(),
               "physics_threads": physics.default_threads(), "versions": library_versions(),
               "env_step_us": {}, "epoch": {}}
-    for name, (task, n, seeds) in SETTINGS.items():
+    for name, (task, n, seeds, _) in SETTINGS.items():
         row = {"task": task, "envs": n}
         for backend in physics.BACKENDS:
             row[backend] = round(env_step_us(tasks.make(task, backend), n, args.repeats), 1)
@@ -116,10 +117,10 @@ def main(args: Args) -> dict:
         record["env_step_us"][name] = row
         print(name, row, flush=True)
     if args.epochs:
-        for name, (task, _, seeds) in SETTINGS.items():
+        for name, (task, _, seeds, version) in SETTINGS.items():
             row = {"task": task, "seeds": list(seeds), "agent": "curious"}
             for backend in physics.BACKENDS:
-                row[backend] = epoch_seconds(name, seeds, backend)
+                row[backend] = epoch_seconds(name, version, seeds, backend)
                 print(name, backend, row[backend], flush=True)
             row["mjx_over_c"] = round(row["mjx"]["epoch_s"] / row["c"]["epoch_s"], 2)
             record["epoch"][name] = row

@@ -9,7 +9,7 @@ old store rows are never mistaken for new ones: a trial's id hashes the fully re
     quick  a CPU user's first run: the 4-module task, and Reach among 15 distractors; 5 seeds
     allocation  Reach among 15 distractors with 8 self-evaluations per module and epoch: does
            selection put the updates where the learnable module is (finding 2); 10 seeds
-    develop  cube modules on a CPU: Reach, Push of 2 cubes and 4 distractors, small learner
+    develop  cube modules on a CPU: the paper's task 4M with the small learner
     perturbation  allocation's task with a fault on Reach's sensor once it is mastered: does
            selection re-focus and recover sooner (finding 5); 10 seeds
     learnability, learnability-small  one cube module alone, to 0.9 (the budget's stop_at)
@@ -75,7 +75,11 @@ BUDGETS: dict[str, TrainConfig] = {
     # develop v1: the `small` learner preset (3 x 128, batch 256, 40 updates per 16
     # episodes: 12.8 sample-updates per env step) on R2P4D, 1.6 M env steps and 2.05e7
     # sample-updates per seed in 40 epochs of 40 000 env steps.
-    "develop": TrainConfig(n_envs=16, n_epochs=40, cycles_per_epoch=50, n_updates=40,
+    "develop-v1": TrainConfig(n_envs=16, n_epochs=40, cycles_per_epoch=50, n_updates=40,
+                              batch_size=256, buffer_episodes=20_000, n_eval=60),
+    # develop v2: v1's epochs, 120 of them (4.8 M env steps and 6.1e7 sample-updates per
+    # seed): the most within 3 h per agent on 2 cores (notes/2026-12-22-develop-v2.md).
+    "develop": TrainConfig(n_envs=16, n_epochs=120, cycles_per_epoch=50, n_updates=40,
                            batch_size=256, buffer_episodes=20_000, n_eval=60),
     # The develop pilot v1: develop v1's epochs, 60 of them (2.4 M env steps per seed), to see
     # whether CURIOUS moves its rollouts to Push once Reach's LP is gone (window scaled).
@@ -443,21 +447,23 @@ def _protocols() -> dict[str, Protocol]:
                                backend="c",
                                primary=PrimaryMeasure(("reach",), 0.9, "curious",
                                                       DEFAULT_BASELINE, alpha=0.01)),
-        # Cube modules on a CPU: Reach, Push of 2 cubes and 4 distractor modules with
-        # the small learner preset. Pre-registered before its first cell ran
-        # (notes/2026-12-18-develop.md): primary measure the env steps until the mean eval
-        # success of push0 and push1 first reaches 0.5, per seed, censored at the budget;
-        # curious earlier than muvfa-random by the one-tailed exact Mann-Whitney U test at
-        # alpha 0.01; one look, once all 10 seeds of both agents have finished. Seeds vmapped
-        # 4, 4 and 2, as its records were made (each cell fits a working session).
-        "develop": Protocol("develop", 1, "cube modules on a CPU: Reach, Push of 2 cubes and 4 "
-                            "distractors with the small learner, 10 seeds",
-                            (tasks.fetch_id("R2P4D"),), DEVELOP_AGENTS + users,
-                            tuple(range(10)), BUDGETS["develop"], chunk_epochs=2,
+        # Cube modules on a CPU: the paper's task 4M (Reach, Push, Pick&Place, Stack; 2 cubes)
+        # with the small learner preset on the C backend, the LP window scaled to the budget.
+        # v1 (R2P4D; `retired_protocols`) learned no cube module. Pre-registered before its
+        # first cell ran (notes/2026-12-22-develop-v2.md): primary measure the env steps until
+        # push0's eval success first reaches 0.5, per seed, censored at the budget; curious
+        # earlier than muvfa-random by the one-tailed exact Mann-Whitney U test at alpha 0.01;
+        # one look, once all 10 seeds of both agents have finished.
+        "develop": Protocol("develop", 2, "cube modules on a CPU: the paper's task (Reach, "
+                            "Push, Pick&Place, Stack of 2 cubes) with the small learner on "
+                            "MuJoCo's C engine, the LP window scaled to the budget, 10 seeds",
+                            (tasks.fetch_id("4M"),), DEVELOP_AGENTS + users,
+                            tuple(range(10)), BUDGETS["develop"], chunk_epochs=4,
                             learner=agent_registry.SMALL_LEARNER.name,
-                            primary=PrimaryMeasure(("push0", "push1"), 0.5, "curious",
+                            primary=PrimaryMeasure(("push0",), 0.5, "curious",
                                                    "muvfa-random", alpha=0.01),
-                            seed_groups=((0, 1, 2, 3), (4, 5, 6, 7), (8, 9))),
+                            seed_groups=tuple((s, s + 1) for s in range(0, 10, 2)),
+                            backend="c", scale_window=True),
         # Finding 5 on a CPU: Reach among 15 distractors on the C backend; once Reach is
         # mastered, the agent perceives its gripper 10 cm off in x and y (14 cm, far past
         # Reach's 5 cm tolerance) for the rest of the run. Pre-registered before its first
@@ -524,6 +530,15 @@ def retired_protocols() -> tuple[Protocol, ...]:
                  "epoch), 10 seeds", (tasks.fetch_id("1A15D"),), ALLOCATION_AGENTS,
                  tuple(range(10)), BUDGETS["allocation"],
                  seed_groups=(tuple(range(5)), tuple(range(5, 10)))),
+        # Pre-registered before its first cell ran (notes/2026-12-18-develop.md); seeds
+        # vmapped 4, 4 and 2, as its records were made.
+        Protocol("develop", 1, "cube modules on a CPU: Reach, Push of 2 cubes and 4 "
+                 "distractors with the small learner, 10 seeds", (tasks.fetch_id("R2P4D"),),
+                 DEVELOP_AGENTS, tuple(range(10)), BUDGETS["develop-v1"], chunk_epochs=2,
+                 learner=agent_registry.SMALL_LEARNER.name,
+                 primary=PrimaryMeasure(("push0", "push1"), 0.5, "curious", "muvfa-random",
+                                        alpha=0.01),
+                 seed_groups=((0, 1, 2, 3), (4, 5, 6, 7), (8, 9))),
     )
 
 

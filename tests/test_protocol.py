@@ -97,6 +97,32 @@ def test_develop_protocol_has_cube_modules_distractors_and_a_declared_test():
     assert tier["self_evals_per_module_per_epoch"] >= 10
 
 
+def test_develop_v2_runs_the_papers_task_on_c_with_the_window_scaled_and_a_declared_test():
+    from curious_bench import stats, tasks
+
+    p = proto.get_protocol("develop")
+    assert p.version == 2 and p.tasks == (tasks.fetch_id("4M"),) and p.backends == ("c",)
+    config = tasks.task_config(p.tasks[0])
+    assert config.module_names == ("reach", "push0", "pickplace0", "stack0on1")
+    assert config.n_distractors == 0  # the pilot's configuration 5: they stop Push
+    assert set(proto.DEVELOP_AGENTS) <= set(p.agents) and p.seeds == tuple(range(10))
+    assert [c.seeds for c in p.cells(agents=("curious",))] == [(s, s + 1) for s in range(0, 10, 2)]
+    assert stats.min_pvalue(5, 5) < p.primary.alpha == 0.01
+    assert p.primary.modules == ("push0",) and p.primary.threshold == 0.5
+    assert (p.primary.agent, p.primary.baseline) == ("curious", "muvfa-random")
+    assert p.learner == "small" and all(c.agent.actor_critic.hidden == (128,) * 3
+                                        for c in p.cells())
+    v1 = proto.get_protocol("develop", 1)
+    assert dataclasses.replace(v1.train, n_epochs=p.train.n_epochs) == p.train  # v1's epochs
+    tier = proto.tier_summary(p.train, 4, agents.get("curious").self_eval_p)
+    assert tier["sample_updates_per_env_step"] == pytest.approx(12.8)
+    assert tier["env_steps"] == p.train.n_epochs * 40_000
+    # the window rule, applied to the agents that self-evaluate
+    window = proto.scaled_window(p.train, 4, 0.1)
+    assert p.window(p.tasks[0], "curious") == window == p.window(p.tasks[0], "muvfa-random")
+    assert p.window(p.tasks[0], "her-flat") is None and v1.window(v1.tasks[0], "curious") is None
+
+
 def test_allocation_protocol_gives_lp_several_self_evaluations_per_module_and_epoch():
     from curious_bench import tasks
 
@@ -319,7 +345,8 @@ def _ids_stay():
         test_trial_ids_are_golden(key)
     root = ROOT / "leaderboard"
     for name, version, path in (("allocation", 2, "allocation-v2"), ("allocation", 1, "allocation"),
-                                ("develop", 1, "develop"), ("perturbation", 1, "perturbation")):
+                                ("develop", 1, "develop"), ("develop", 2, "develop-v2"),
+                                ("perturbation", 1, "perturbation")):
         store = root / path / "results.sqlite"
         if not store.exists():
             continue
