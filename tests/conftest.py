@@ -9,15 +9,7 @@ import sys
 
 import pytest
 
-# Set before JAX starts its CPU backend; xdist workers and child processes inherit it. Most of
-# the suite's time is compiling many small programs, which LLVM does faster unoptimised; XLA's
-# HLO passes and the programs' semantics are unchanged, floats may differ in the last bits (as
-# between CPU kinds). `XLA_FLAGS=--xla_backend_optimization_level=2` tests optimised code.
-OPT_FLAG = "--xla_backend_optimization_level"
-if OPT_FLAG not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {OPT_FLAG}=0".strip()
-
-from curious_bench.runtime import enable_compile_cache  # noqa: E402
+from curious_bench.runtime import enable_compile_cache
 
 enable_compile_cache()  # ~/.cache/curious_bench/jax or $CURIOUS_BENCH_JAX_CACHE, as the CLI
 
