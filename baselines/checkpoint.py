@@ -198,10 +198,19 @@ def restore(directory, like_state, step: int | None = None):
     flat, treedef = jax.tree_util.tree_flatten_with_path(like_state)
     leaves = []
     for path, like in flat:
-        value = jnp.asarray(_lookup(saved, "/".join(_name(entry) for entry in path)))
+        value = _placed_like(_lookup(saved, "/".join(_name(entry) for entry in path)), like)
         leaves.append(jax.random.wrap_key_data(value, impl=jax.random.key_impl(like))
                       if _is_key(like) else value)
     return jax.tree_util.tree_unflatten(treedef, leaves), meta["user"]
+
+
+def _placed_like(value, like) -> jax.Array:
+    """`value` placed as `like` is. Orbax returns arrays committed to a device; a jitted
+    function lowers committed arguments with their sharding, so a restored state would compile
+    a program of its own (no persistent-cache hit) where a fresh, uncommitted state does not."""
+    if getattr(like, "committed", False):
+        return jax.device_put(value, like.sharding)
+    return jnp.asarray(np.asarray(value))
 
 
 def _read(manager, step: int, args, where: str):

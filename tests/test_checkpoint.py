@@ -81,6 +81,16 @@ def saved(env, seeds, tmp_path_factory):
     return directory, state
 
 
+def test_a_restored_state_is_placed_as_the_like_state(saved):
+    """Committed like orbax's arrays, a resumed run would lower with shardings and compile a
+    program of its own instead of the fresh run's (a persistent-cache miss)."""
+    directory, state = saved
+    for like in (state, jax.device_put(state, jax.devices()[0])):  # uncommitted, committed
+        restored, _ = checkpoint.restore(directory, like)
+        for got, want in zip(jax.tree.leaves(restored), jax.tree.leaves(like)):
+            assert (got.committed, got.sharding) == (want.committed, want.sharding)
+
+
 def test_structure_mismatch_is_a_clear_error(env, saved):
     directory, state = saved
     one_seed = tr.make_train(env, CONFIG, AGENT).init(jax.random.key(0))  # no seed axis
