@@ -20,7 +20,8 @@ nav:
       - "allocation v1 leaderboard": leaderboard/allocation/leaderboard.md
       - "Perturbation (finding 5)": perturbation.md
       - "perturbation leaderboard": leaderboard/perturbation/leaderboard.md
-      - "develop leaderboard": leaderboard/develop/leaderboard.md
+      - "develop v2 leaderboard": leaderboard/develop-v2/leaderboard.md
+      - "develop v1 leaderboard": leaderboard/develop/leaderboard.md
       - "Scaling study (reduced): results": leaderboard/scaling/reduced/results.md
       - "Scaling study (reduced): cost": leaderboard/scaling/reduced/cost.md
       - "Scaling study (allocation): results": leaderboard/scaling/allocation/results.md
