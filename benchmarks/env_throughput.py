@@ -48,6 +48,8 @@ from typing import Literal
 
 import tyro
 
+from curious_bench import provenance
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 DEFAULT_FETCH_PYTHON = REPO / ".venv-fetchref" / "bin" / "python"
 DEVICE_FLAG = "--xla_force_host_platform_device_count"
@@ -439,16 +441,6 @@ def _versions() -> dict:
     return v
 
 
-def _cpu_model() -> str:
-    try:
-        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def _git_commit() -> str | None:
     try:
         r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True,
@@ -505,7 +497,8 @@ def _fmt(x, digits=0) -> str:
 def render_markdown(report: dict) -> str:
     c, s, m = report["config"], report["summary"], report["machine"]
     lines = [f"# Env throughput — {c['task']}", "",
-             f"{report['date']} · {m['cpu_model']} · {m['cores']} cores · JAX device kind "
+             f"{report['date']} · {m['cpu_model']} · {m['cores']} cores · "
+             f"{m.get('vector_isa') or 'vector ISA not recorded'} · JAX device kind "
              f"{next(iter(m.get('jax_devices', {}).values()), {}).get('device_kind', '?')} · "
              f"jax {report['versions']['jax']} · mujoco-mjx {report['versions']['mujoco-mjx']} · "
              f"mujoco {report['versions']['mujoco']}", "",
@@ -660,7 +653,9 @@ def main(argv=None) -> None:
         "command": shlex.join(["python", *sys.argv]),
         "python_executable": sys.executable,
         "git_commit": _git_commit(),
-        "machine": {"cpu_model": _cpu_model(), "cores": _cores(),
+        "machine": {"cpu_model": provenance.cpu_model(), "cores": _cores(),
+                    "vector_isa": provenance.cpu_vector_isa(provenance.cpu_flags(),
+                                                            os.environ.get("XLA_FLAGS", "")),
                     "cpu_count": os.cpu_count(), "platform": platform.platform()},
         "versions": _versions(),
         "config": {"task": args.task, "batch_sizes": args.batch_sizes, "devices": args.devices,

@@ -1,4 +1,7 @@
-"""What every result records about where it came from: library versions, the device, memory."""
+"""What every result records about where it came from: library versions, the device, memory.
+
+JAX is imported only where a device is asked about, so a parent process that must not start a
+backend (benchmarks/env_throughput.py) can describe its CPU."""
 
 from __future__ import annotations
 
@@ -6,8 +9,6 @@ import importlib.metadata
 import os
 import platform
 import resource
-
-import jax
 
 LIBRARIES = ("curious-bench", "jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "flax", "optax",
              "orbax-checkpoint", "numpy")
@@ -28,11 +29,13 @@ def device_description() -> str:
 
     On a CPU the vector ISA is part of the device: XLA:CPU's floats differ between ISAs, so
     records are bitwise only between machines with the same one."""
+    import jax
+
     devices = jax.devices()
     text = f"{len(devices)} x {devices[0].platform}:{devices[0].device_kind}"
     if devices[0].platform == "cpu":
         details = [cpu_model(), f"{len(os.sched_getaffinity(0))} cores"]
-        isa = cpu_vector_isa(_cpu_flags(), os.environ.get("XLA_FLAGS", ""))
+        isa = cpu_vector_isa(cpu_flags(), os.environ.get("XLA_FLAGS", ""))
         text += f" ({', '.join(details + ([isa] if isa else []))})"
     return text
 
@@ -66,7 +69,8 @@ def cpu_vector_isa(cpu_flags: set[str], xla_flags: str) -> str:
     return f"{_X86_ISAS[cap_level][2]} (--xla_cpu_max_isa; host {_X86_ISAS[level][2]})"
 
 
-def _cpu_flags() -> set[str]:
+def cpu_flags() -> set[str]:
+    """The host's CPU feature flags (/proc/cpuinfo); empty where it has none."""
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
@@ -90,6 +94,8 @@ def cpu_model() -> str:
 
 def peak_memory() -> int | None:
     """Bytes: the device's peak if it reports one, else the process's peak RSS."""
+    import jax
+
     stats = jax.devices()[0].memory_stats() or {}
     if "peak_bytes_in_use" in stats:
         return int(stats["peak_bytes_in_use"])

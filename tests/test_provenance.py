@@ -31,6 +31,6 @@ def test_a_host_without_x86_vector_flags_names_none():
 
 
 def test_this_machines_cpu_device_string_ends_in_its_isa():
-    isa = cpu_vector_isa(provenance._cpu_flags(), os.environ.get("XLA_FLAGS", ""))
+    isa = cpu_vector_isa(provenance.cpu_flags(), os.environ.get("XLA_FLAGS", ""))
     text = device_description()
     assert text.endswith(f", {isa})" if isa else " cores)"), text
