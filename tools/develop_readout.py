@@ -9,6 +9,11 @@ first epoch after it at which Reach's LP is 0, and per quarter of the run the me
 of Reach's selection probability, the Push modules' summed selection probability, Reach's LP
 and the Push modules' mean eval success; then that mean's maximum over the run. A custom budget
 of the protocol (`<protocol>-custom-<hash>`) counts as the protocol.
+
+`--until-push`: instead, per trial, where practice went until the Push modules were learned:
+the first epoch at which their mean eval success reaches 0.5, and their summed selection
+probability averaged over the epochs up to it, over those before Reach's LP is 0, and over
+those from then up to it.
 """
 
 from __future__ import annotations
@@ -24,25 +29,38 @@ def _quarters(x: np.ndarray, digits: int = 2) -> str:
     return ", ".join(f"{q.mean():.{digits}f}" for q in np.array_split(x, 4))
 
 
+def _trials(path: str, protocol: str) -> list:
+    with Store(path, create=False) as store:
+        return [t for t in store.trials() if t.meta["protocol"] == protocol
+                or t.meta["protocol"].startswith(f"{protocol}-custom-")]
+
+
+def _reach_and_push(trial) -> tuple[np.ndarray, int | None, int | None]:
+    """Push modules' columns, Reach's first 0.9 and the first epoch after it with Reach's LP 0
+    (0-based epoch indices; None where never)."""
+    names, e = trial.module_names, trial.epochs
+    reach = names.index("reach")
+    push = np.array([i for i, n in enumerate(names) if n.startswith("push")])
+    mastered = np.flatnonzero(e["eval_success"][:, reach] >= 0.9)
+    first = int(mastered[0]) if mastered.size else None
+    after = np.arange(len(e["env_steps"])) > (first if first is not None else len(e["env_steps"]))
+    zero = np.flatnonzero((e["lp"][:, reach] == 0) & after)
+    return push, first, int(zero[0]) if zero.size else None
+
+
 def readout(path: str, protocol: str) -> list[str]:
     """The table's lines for the finished trials of `protocol` in store `path`."""
-    with Store(path, create=False) as store:
-        trials = [t for t in store.trials() if t.meta["protocol"] == protocol
-                  or t.meta["protocol"].startswith(f"{protocol}-custom-")]
     lines = ["| agent, seed | epochs | Reach t90 | Reach's LP 0 from epoch | Reach's p | "
              "Push modules' p (summed) | Reach's LP | Push modules' mean eval success | max |",
              "|---|---|---|---|---|---|---|---|---|"]
-    for trial in trials:
-        names, e = trial.module_names, trial.epochs
+    for trial in _trials(path, protocol):
+        e = trial.epochs
         steps, success, lp, probs = (e["env_steps"], e["eval_success"], e["lp"],
                                      e["selector_probs"])
-        reach = names.index("reach")
-        push = [i for i, n in enumerate(names) if n.startswith("push")]
-        mastered = np.flatnonzero(success[:, reach] >= 0.9)
-        t90 = f"{int(steps[mastered[0]]) // 1000}k" if mastered.size else "never"
-        after = np.arange(len(steps)) > (mastered[0] if mastered.size else len(steps))
-        zero = np.flatnonzero((lp[:, reach] == 0) & after)
-        lp_zero = str(zero[0] + 1) if zero.size else "never"
+        reach = trial.module_names.index("reach")
+        push, first, zero = _reach_and_push(trial)
+        t90 = f"{int(steps[first]) // 1000}k" if first is not None else "never"
+        lp_zero = str(zero + 1) if zero is not None else "never"
         push_success = success[:, push].mean(1)
         lines.append(f"| {trial.meta['agent']} {trial.meta['seed']} | {len(steps)} | {t90} | "
                      f"{lp_zero} | {_quarters(probs[:, reach])} | "
@@ -51,12 +69,38 @@ def readout(path: str, protocol: str) -> list[str]:
     return lines
 
 
+def _mean(x: np.ndarray) -> str:
+    return f"{x.mean():.2f}" if x.size else "-"
+
+
+def until_push(path: str, protocol: str) -> list[str]:
+    """The `--until-push` table's lines for the finished trials of `protocol` in store `path`."""
+    lines = ["| agent, seed | Push modules' 0.5 at epoch | Reach's LP 0 from epoch | "
+             "Push modules' p (summed) up to their 0.5 | before Reach's LP 0 | from it to 0.5 |",
+             "|---|---|---|---|---|---|"]
+    for trial in _trials(path, protocol):
+        e = trial.epochs
+        push, _, zero = _reach_and_push(trial)
+        learned = np.flatnonzero(e["eval_success"][:, push].mean(1) >= 0.5)
+        end = int(learned[0]) + 1 if learned.size else len(e["env_steps"])
+        p = e["selector_probs"][:end, push].sum(1)
+        split = min(zero, end) if zero is not None else end
+        lines.append(f"| {trial.meta['agent']} {trial.meta['seed']} | "
+                     f"{end if learned.size else 'never'} | "
+                     f"{zero + 1 if zero is not None else 'never'} | {_mean(p)} | "
+                     f"{_mean(p[:split])} | {_mean(p[split:])} |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("store")
     parser.add_argument("--protocol", default="develop-pilot")
+    parser.add_argument("--until-push", action="store_true",
+                        help="where practice went until the Push modules reached 0.5")
     args = parser.parse_args(argv)
-    print("\n".join(readout(args.store, args.protocol)))
+    table = until_push if args.until_push else readout
+    print("\n".join(table(args.store, args.protocol)))
     return 0
 
 
