@@ -113,3 +113,46 @@ def test_the_example_plugin_runs_and_joins_the_leaderboard(tmp_path):
         if args[0] == "list":
             assert "my-agent: CURIOUS with eps 0.2" in out.stdout
     assert "| my-agent |" in (board / "leaderboard.md").read_text()
+
+
+FIXED_SHARES_CHECK = textwrap.dedent('''
+    import jax.numpy as jnp
+    import fixed_allocation as fa
+    from curious_bench.baselines import agents
+    from curious_bench.core.errors import UserError
+
+    agent = agents.get("fixed-push")
+    sel = agent.selector.build()
+    state = sel.init(4)
+    assert jnp.allclose(sel.probs(state), jnp.array([0.1, 0.6, 0.2, 0.1]))
+    state = sel.update(state, jnp.array([1, 1]), jnp.array([1.0, 1.0]))
+    assert float(sel.diagnostics(state)["competence"][1]) == 1.0  # the records still fill
+    assert jnp.allclose(sel.probs(state), jnp.array([0.1, 0.6, 0.2, 0.1]))  # and do not steer
+    assert agent.with_window(55).selector.window == 55  # a protocol's window rule reaches it
+    for bad in (lambda: sel.init(3), lambda: fa.FixedShares((0.5, 0.6)),
+                lambda: fa.FixedShares((1.2, -0.2))):
+        try:
+            bad()
+        except UserError as e:
+            print("refused:", e)
+        else:
+            raise AssertionError("not refused")
+''')
+
+
+def test_the_fixed_shares_example_selects_by_its_shares_and_refuses_bad_ones():
+    """examples/fixed_allocation.py, a plug-in selector: probabilities are its shares whatever
+    the self-evaluations say; wrong module counts and shares that are no distribution are
+    one-line errors. In a child process, so its agent stays out of this process's registry."""
+    import pathlib
+
+    examples = pathlib.Path(__file__).resolve().parents[1] / "examples"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [
+        str(examples), os.environ.get("PYTHONPATH")])))
+    out = subprocess.run([sys.executable, "-c", FIXED_SHARES_CHECK], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    refused = [line for line in out.stdout.splitlines() if line.startswith("refused:")]
+    assert len(refused) == 3
+    assert "4 shares for a task of 3 modules" in refused[0]
+    assert all("sum to 1" in line for line in refused[1:])
