@@ -68,7 +68,7 @@ class FixedShares:
     window: int = selectors.WINDOW
 
     def __post_init__(self):
-        if min(self.shares) < 0 or abs(sum(self.shares) - 1.0) > 1e-6:
+        if not self.shares or min(self.shares) < 0 or abs(sum(self.shares) - 1.0) > 1e-6:
             raise UserError(f"FixedShares: shares must be >= 0 and sum to 1, got {self.shares}")
         if self.window < 1:
             raise UserError(f"selector window must be >= 1, got {self.window}")

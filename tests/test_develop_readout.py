@@ -9,48 +9,48 @@ from curious_bench import protocol as proto
 from curious_bench.store import Store
 
 
-def test_quarters_of_selection_lp_and_push_success(benchmark_script, tmp_path):
-    tool = benchmark_script("develop_readout", "tools")
-    smoke = proto.get_protocol("smoke")
-    cell, = smoke.cells(agents=("curious",), seeds=(0,))
-    epochs = 8  # stand-in modules: reach, push0, distract0
+def _store(tmp_path, p_push: np.ndarray):
+    """One `curious` trial of the smoke protocol, 8 epochs, stand-in modules reach, push0,
+    distract0: Reach mastered at epoch 2, its LP 0 from epoch 4, Push at 0.5 from epoch 7;
+    selection probabilities `0.9 - p_push`, `p_push`, 0.1."""
+    cell, = proto.get_protocol("smoke").cells(agents=("curious",), seeds=(0,))
+    epochs = len(p_push)
     reach = np.array([0.2, 0.95, 1, 1, 1, 1, 1, 1])
     push = np.array([0.0, 0.0, 0.1, 0.1, 0.3, 0.3, 0.5, 0.7])
     modules = np.stack([reach, push, np.full(epochs, np.nan)], -1)[None]
     result = cell_result(cell, np.nanmean(modules, -1), modules=modules)
     lp_reach = np.array([0.5, 0.4, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0])
     result.records["lp"] = np.stack([lp_reach, push / 2, np.zeros(epochs)], -1)[None]
-    probs = np.stack([np.full(epochs, 0.6), np.full(epochs, 0.3), np.full(epochs, 0.1)], -1)
-    result.records["selector_probs"] = probs[None]
+    result.records["selector_probs"] = np.stack(
+        [0.9 - p_push, p_push, np.full(epochs, 0.1)], -1)[None]
     result.records["competence"] = np.zeros((1, epochs, 3))
     with Store(tmp_path / "r.sqlite") as store:
         write(store, result)
-    header, rule, row = tool.readout(str(tmp_path / "r.sqlite"), "smoke")
-    cells = [c.strip() for c in row.strip("|").split("|")]
+    return cell, str(tmp_path / "r.sqlite")
+
+
+def _cells(row: str) -> list[str]:
+    return [c.strip() for c in row.strip("|").split("|")]
+
+
+def test_quarters_of_selection_lp_and_push_success(benchmark_script, tmp_path):
+    tool = benchmark_script("develop_readout", "tools")
+    cell, path = _store(tmp_path, np.full(8, 0.3))
+    header, rule, row = tool.readout(path, "smoke")
+    cells = _cells(row)
     steps = cell.train.n_envs * cell.train.cycles_per_epoch * 10  # the stand-in's T = 10
     assert cells[:4] == ["curious 0", "8", f"{2 * steps // 1000}k", "4"]
     assert cells[4:6] == ["0.60, 0.60, 0.60, 0.60", "0.30, 0.30, 0.30, 0.30"]
     assert cells[6] == "0.450, 0.100, 0.000, 0.000"
     assert cells[7:] == ["0.00, 0.10, 0.30, 0.60", "0.70"]
-    assert tool.readout(str(tmp_path / "r.sqlite"), "quick")[2:] == []  # another protocol
+    assert len(_cells(header)) == len(_cells(rule)) == len(cells)
+    assert tool.readout(path, "quick")[2:] == []  # another protocol
 
 
 def test_practice_until_the_push_modules_are_learned(benchmark_script, tmp_path):
     tool = benchmark_script("develop_readout", "tools")
-    cell, = proto.get_protocol("smoke").cells(agents=("curious",), seeds=(0,))
-    epochs = 8  # stand-in modules: reach, push0, distract0
-    reach = np.array([0.2, 0.95, 1, 1, 1, 1, 1, 1])
-    push = np.array([0.0, 0.0, 0.1, 0.1, 0.3, 0.3, 0.5, 0.7])
-    modules = np.stack([reach, push, np.full(epochs, np.nan)], -1)[None]
-    result = cell_result(cell, np.nanmean(modules, -1), modules=modules)
-    lp_reach = np.array([0.5, 0.4, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0])
-    result.records["lp"] = np.stack([lp_reach, push / 2, np.zeros(epochs)], -1)[None]
-    p_push = np.array([0.1, 0.1, 0.1, 0.5, 0.5, 0.5, 0.5, 0.9])  # epoch 8 is after Push's 0.5
-    result.records["selector_probs"] = np.stack([0.9 - p_push, p_push, np.full(epochs, 0.1)],
-                                                -1)[None]
-    result.records["competence"] = np.zeros((1, epochs, 3))
-    with Store(tmp_path / "r.sqlite") as store:
-        write(store, result)
-    header, rule, row = tool.until_push(str(tmp_path / "r.sqlite"), "smoke")
-    cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells == ["curious 0", "7", "4", f"{2.3 / 7:.2f}", "0.10", "0.50"]
+    # epoch 8 is after Push's 0.5: it does not count
+    _, path = _store(tmp_path, np.array([0.1, 0.1, 0.1, 0.5, 0.5, 0.5, 0.5, 0.9]))
+    header, rule, row = tool.until_push(path, "smoke")
+    assert _cells(row) == ["curious 0", "7", "4", f"{2.3 / 7:.2f}", "0.10", "0.50"]
+    assert len(_cells(header)) == len(_cells(rule)) == 6

@@ -48,48 +48,56 @@ def _reach_and_push(trial) -> tuple[np.ndarray, int | None, int | None]:
     return push, first, int(zero[0]) if zero.size else None
 
 
+def _table(path: str, protocol: str, header: tuple[str, ...], row) -> list[str]:
+    """A markdown table: `header`, then `row(trial)`'s cells for each finished trial."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for trial in _trials(path, protocol):
+        cells = [f"{trial.meta['agent']} {trial.meta['seed']}", *row(trial)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _quarters_row(trial) -> list[str]:
+    e = trial.epochs
+    steps, success, lp, probs = e["env_steps"], e["eval_success"], e["lp"], e["selector_probs"]
+    reach = trial.module_names.index("reach")
+    push, first, zero = _reach_and_push(trial)
+    push_success = success[:, push].mean(1)
+    return [str(len(steps)), f"{int(steps[first]) // 1000}k" if first is not None else "never",
+            str(zero + 1) if zero is not None else "never", _quarters(probs[:, reach]),
+            _quarters(probs[:, push].sum(1)), _quarters(lp[:, reach], 3),
+            _quarters(push_success), f"{push_success.max():.2f}"]
+
+
 def readout(path: str, protocol: str) -> list[str]:
     """The table's lines for the finished trials of `protocol` in store `path`."""
-    lines = ["| agent, seed | epochs | Reach t90 | Reach's LP 0 from epoch | Reach's p | "
-             "Push modules' p (summed) | Reach's LP | Push modules' mean eval success | max |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for trial in _trials(path, protocol):
-        e = trial.epochs
-        steps, success, lp, probs = (e["env_steps"], e["eval_success"], e["lp"],
-                                     e["selector_probs"])
-        reach = trial.module_names.index("reach")
-        push, first, zero = _reach_and_push(trial)
-        t90 = f"{int(steps[first]) // 1000}k" if first is not None else "never"
-        lp_zero = str(zero + 1) if zero is not None else "never"
-        push_success = success[:, push].mean(1)
-        lines.append(f"| {trial.meta['agent']} {trial.meta['seed']} | {len(steps)} | {t90} | "
-                     f"{lp_zero} | {_quarters(probs[:, reach])} | "
-                     f"{_quarters(probs[:, push].sum(1))} | {_quarters(lp[:, reach], 3)} | "
-                     f"{_quarters(push_success)} | {push_success.max():.2f} |")
-    return lines
+    return _table(path, protocol, (
+        "agent, seed", "epochs", "Reach t90", "Reach's LP 0 from epoch", "Reach's p",
+        "Push modules' p (summed)", "Reach's LP", "Push modules' mean eval success", "max"),
+        _quarters_row)
 
 
 def _mean(x: np.ndarray) -> str:
     return f"{x.mean():.2f}" if x.size else "-"
 
 
+def _until_push_row(trial) -> list[str]:
+    e = trial.epochs
+    push, _, zero = _reach_and_push(trial)
+    learned = np.flatnonzero(e["eval_success"][:, push].mean(1) >= 0.5)
+    end = int(learned[0]) + 1 if learned.size else len(e["env_steps"])
+    p = e["selector_probs"][:end, push].sum(1)
+    split = min(zero, end) if zero is not None else end
+    return [str(end) if learned.size else "never", str(zero + 1) if zero is not None else "never",
+            _mean(p), _mean(p[:split]), _mean(p[split:])]
+
+
 def until_push(path: str, protocol: str) -> list[str]:
     """The `--until-push` table's lines for the finished trials of `protocol` in store `path`."""
-    lines = ["| agent, seed | Push modules' 0.5 at epoch | Reach's LP 0 from epoch | "
-             "Push modules' p (summed) up to their 0.5 | before Reach's LP 0 | from it to 0.5 |",
-             "|---|---|---|---|---|---|"]
-    for trial in _trials(path, protocol):
-        e = trial.epochs
-        push, _, zero = _reach_and_push(trial)
-        learned = np.flatnonzero(e["eval_success"][:, push].mean(1) >= 0.5)
-        end = int(learned[0]) + 1 if learned.size else len(e["env_steps"])
-        p = e["selector_probs"][:end, push].sum(1)
-        split = min(zero, end) if zero is not None else end
-        lines.append(f"| {trial.meta['agent']} {trial.meta['seed']} | "
-                     f"{end if learned.size else 'never'} | "
-                     f"{zero + 1 if zero is not None else 'never'} | {_mean(p)} | "
-                     f"{_mean(p[:split])} | {_mean(p[split:])} |")
-    return lines
+    return _table(path, protocol, (
+        "agent, seed", "Push modules' 0.5 at epoch", "Reach's LP 0 from epoch",
+        "Push modules' p (summed) up to their 0.5", "before Reach's LP 0", "from it to 0.5"),
+        _until_push_row)
 
 
 def main(argv: list[str] | None = None) -> int:
